@@ -1,0 +1,39 @@
+# One entry point for a fresh machine: `make reproduce` and `make test`.
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+PROFILE ?= default
+
+.PHONY: reproduce test benchmark lock book clean
+
+$(STAMP): environment.lock pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet -r environment.lock
+	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/python -m ipykernel install --sys-prefix --name python3 >/dev/null
+	touch $(STAMP)
+
+## Set up, generate data, extract features, train, evaluate, and build the site (profile: default).
+reproduce: $(STAMP)
+	$(BIN)/timid reproduce --profile $(PROFILE)
+
+## Set up and run the test suite (benchmarks excluded; run them with `make benchmark`).
+test: $(STAMP)
+	$(BIN)/python -m pytest -m "not benchmark"
+
+benchmark: $(STAMP)
+	$(BIN)/python -m pytest -m benchmark tests/benchmarks -s
+
+## Rebuild the site from notebooks that were already executed.
+book: $(STAMP)
+	$(BIN)/timid reproduce --profile $(PROFILE) --book-only
+
+## Re-resolve environment.lock from pyproject.toml with pip-tools.
+lock:
+	$(PYTHON) -m venv /tmp/timid-lock && /tmp/timid-lock/bin/pip install --quiet pip-tools
+	/tmp/timid-lock/bin/pip-compile --allow-unsafe --extra dev --strip-extras \
+	  --no-emit-index-url --no-emit-find-links -o environment.lock pyproject.toml
+
+clean:
+	rm -rf $(VENV) _build book/_executed

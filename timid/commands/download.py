@@ -1,0 +1,13 @@
+"""`timid download`: fetch the authors' released benchmark."""
+
+from timid.errors import NotBuiltError
+
+HELP = "fetch the authors' released benchmark"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("rest", nargs="*", help="arguments of the stage, once it is built")
+
+
+def run(args) -> int:
+    raise NotBuiltError("this stage is the subject of issue #4")

@@ -1,0 +1,13 @@
+"""`timid train`: train TIMID for one mistake type."""
+
+from timid.errors import NotBuiltError
+
+HELP = "train TIMID for one mistake type"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("rest", nargs="*", help="arguments of the stage, once it is built")
+
+
+def run(args) -> int:
+    raise NotBuiltError("this stage is the subject of issue #5")

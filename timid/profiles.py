@@ -1,0 +1,116 @@
+"""Profiles: the one place that says how big each run is.
+
+``tiny`` runs the whole pipeline in a few minutes (CI), ``default`` is what a
+user runs on a 2-core CPU, ``paper`` is the paper's scale. Each profile has a
+section per stage; stages read only their own section. The dataset a profile
+generates is named after the profile.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """Dataset creation (:mod:`timid.sim`)."""
+
+    tasks: tuple[str, ...] = ("mutex", "ordering")
+    layouts: int = 3
+    plans_per_layout_task: int = 12  # distinct executions per (layout, task), balanced
+    robots: int = 3
+    views: tuple[str, ...] = ("top", "side_a", "side_b")
+    image_size: int = 224
+    fps: int = 16
+    episode_seconds: float = 24.0
+    shifted_per_task: int = 4  # shifted-domain executions per task (half normal, half mistake)
+    test_fraction: float = 0.2
+    val_fraction: float = 0.2  # of the training executions
+    workers: int = 2
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """Feature extraction (:mod:`timid.features`)."""
+
+    backbone: str = "efficientnet_lite0"
+    weights: str | None = None
+    prompt_encoder: str = "minilm"
+    segment_length: int = 16
+    frames_per_segment: int = 4
+    input_size: int = 224
+    crops: int = 1
+    batch_size: int = 64
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """TIMID training (:mod:`timid.lit`); defaults follow the authors' release."""
+
+    variant: str = "full"
+    epochs: int = 50
+    batch_size: int = 12
+    lr: float = 5e-5
+    hidden_dim: int = 128
+    out_dim: int = 300
+    heads: int = 1
+    dropout: float = 0.2
+    max_seqlen: int = 200
+    gamma: float = 0.08
+    beta: float = 0.2
+    contrastive_weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class Profile:
+    name: str
+    description: str
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+PROFILES: dict[str, Profile] = {
+    "tiny": Profile(
+        name="tiny",
+        description="CI smoke scale: the whole pipeline in a few minutes",
+        dataset=DatasetConfig(
+            layouts=1, plans_per_layout_task=4, image_size=96, fps=8,
+            episode_seconds=16.0, shifted_per_task=2,
+        ),
+        features=FeatureConfig(input_size=96, frames_per_segment=2, batch_size=32),
+        train=TrainConfig(epochs=3, batch_size=4),
+    ),
+    "default": Profile(
+        name="default",
+        description="the embedded default: a 2-core CPU in well under an hour",
+    ),
+    "paper": Profile(
+        name="paper",
+        description="the paper's scale: 25-30 plans per (layout, task), long episodes",
+        dataset=DatasetConfig(
+            plans_per_layout_task=28, episode_seconds=90.0, fps=30,
+        ),
+        features=FeatureConfig(crops=10, frames_per_segment=16),
+    ),
+}
+
+
+class UnknownProfileError(KeyError):
+    """A profile name that is not defined."""
+
+    def __str__(self) -> str:
+        return f"unknown profile {self.args[0]!r} (choose from: {', '.join(PROFILES)})"
+
+
+def get_profile(name: str, **overrides: Any) -> Profile:
+    """Return the named profile; ``overrides`` replace whole sections."""
+    try:
+        profile = PROFILES[name]
+    except KeyError:
+        raise UnknownProfileError(name) from None
+    return replace(profile, **overrides) if overrides else profile
