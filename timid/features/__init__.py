@@ -1,0 +1,1 @@
+"""Feature extraction: 16-frame segments, video backbones, prompt encoders, cache."""
