@@ -13,13 +13,12 @@ import os
 import sys
 
 from timid import __version__
-from timid.errors import NotBuiltError, TimidError
+from timid.errors import TimidError
 from timid.profiles import UnknownProfileError
 
 COMMANDS = ("generate", "extract", "train", "evaluate", "predict", "reproduce", "download")
 
 EXIT_BAD_INPUT = 2
-EXIT_NOT_BUILT = 3
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,14 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except NotBuiltError as err:
-        print(f"timid {args.command}: not built yet: {err}", file=sys.stderr)
-        return EXIT_NOT_BUILT
     except (TimidError, UnknownProfileError, FileNotFoundError, ValueError) as err:
         if os.environ.get("TIMID_DEBUG"):
             raise
         print(f"timid {args.command}: error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return getattr(err, "exit_code", EXIT_BAD_INPUT)
 
 
 if __name__ == "__main__":

@@ -10,4 +10,4 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    raise NotBuiltError("this stage is the subject of issue #5")
+    raise NotBuiltError("not built yet: this stage is the subject of issue #5")

@@ -1,0 +1,19 @@
+# Jupyter Book 1.x configuration. Notebooks are executed beforehand by
+# `timid reproduce` (papermill), so the book never executes them itself.
+title: "TIMID, reproduced"
+author: "The timid project"
+copyright: "2026"
+only_build_toc_files: true
+exclude_patterns: [".venv/*", "data/*", "runs/*", "outputs/*", "notebooks/*", "tests/*", "_build/*", "**.ipynb_checkpoints"]
+
+execute:
+  execute_notebooks: "off"
+
+html:
+  use_repository_button: false
+  home_page_in_navbar: true
+
+sphinx:
+  config:
+    html_show_copyright: false
+    suppress_warnings: ["mystnb.unknown_mime_type"]

@@ -1,0 +1,25 @@
+"""Shared fixtures: the tiny end-to-end site is built once per test session."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SHARED = REPO_ROOT.parent / "shared"
+
+
+@pytest.fixture(scope="session")
+def tiny_site(tmp_path_factory) -> Path:
+    """Run `timid reproduce --profile tiny` into a temporary folder; returns that folder."""
+    out = tmp_path_factory.mktemp("tiny-site")
+    env = {**os.environ, "TIMID_DATA": str(out / "data")}
+    timid = Path(sys.executable).with_name("timid")
+    result = subprocess.run([str(timid), "reproduce", "--profile", "tiny", "--out", str(out)],
+                            capture_output=True, text=True, env=env, timeout=1800)
+    assert result.returncode == 0, f"reproduce failed:\n{result.stdout}\n{result.stderr[-4000:]}"
+    return out

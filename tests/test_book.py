@@ -1,0 +1,64 @@
+"""The notebook runner: plan, failures named by notebook and cell, resume, site build."""
+
+import json
+
+import nbformat
+import pytest
+
+from timid import book
+from timid.errors import TimidError
+
+
+def write_notebook(path, *sources):
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell("profile = 'tiny'\ndata_root = ''\noutput_dir = ''\nseed = 0",
+                                          metadata={"tags": ["parameters"]})]
+    nb.cells += [nbformat.v4.new_code_cell(s) for s in sources]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nbformat.write(nb, path)
+
+
+@pytest.fixture
+def scratch_notebooks(tmp_path, monkeypatch):
+    folder = tmp_path / "notebooks"
+    folder.mkdir()
+    monkeypatch.setattr(book, "NOTEBOOK_DIR", folder)
+    return folder
+
+
+def test_plan_follows_the_design_order_and_runs_training_once_per_task():
+    names = [run.name for run in book.plan()]
+    assert names[:3] == ["00_walkthrough", "01_dataset", "02_features"]
+    assert names[3:5] == ["03_train_mutex", "03_train_ordering"]
+
+
+def test_only_selects_by_stem_or_run_name():
+    assert [r.name for r in book.plan(["03_train"])] == ["03_train_mutex", "03_train_ordering"]
+    assert [r.name for r in book.plan(["03_train_ordering"])] == ["03_train_ordering"]
+
+
+def test_missing_notebook_is_named(scratch_notebooks):
+    with pytest.raises(TimidError, match=r"notebook .*00_walkthrough\.ipynb not found"):
+        book.plan(["00_walkthrough"])
+
+
+def test_failing_notebook_names_notebook_and_cell_and_keeps_its_copy(scratch_notebooks, tmp_path):
+    write_notebook(scratch_notebooks / "00_walkthrough.ipynb", "x = 1", "raise RuntimeError('boom')")
+    run = book.plan(["00_walkthrough"])[0]
+    with pytest.raises(book.NotebookFailedError, match=r"00_walkthrough.ipynb.*cell 3 \[raise.*RuntimeError: boom"):
+        book.execute(run, tmp_path / "out", {"profile": "tiny", "seed": 0})
+    executed = tmp_path / "out" / "book" / "notebooks"
+    assert not (executed / "00_walkthrough.ipynb").exists()
+    assert (executed / "00_walkthrough.failed.ipynb").exists()
+
+
+def test_parameters_are_injected_and_a_current_copy_is_skipped(scratch_notebooks, tmp_path):
+    write_notebook(scratch_notebooks / "00_walkthrough.ipynb", "print(f'profile={profile} seed={seed}')")
+    run = book.plan(["00_walkthrough"])[0]
+    params = {"profile": "default", "seed": 7}
+    assert book.execute(run, tmp_path, params) == "ran"
+    executed = tmp_path / "book" / "notebooks" / "00_walkthrough.ipynb"
+    outputs = json.loads(executed.read_text())["cells"][-1]["outputs"]
+    assert "".join(outputs[0]["text"]) == "profile=default seed=7\n"
+    assert book.execute(run, tmp_path, params) == "skipped"
+    assert book.execute(run, tmp_path, {**params, "seed": 8}) == "ran"

@@ -1,0 +1,195 @@
+"""Run the notebooks with papermill and build the site with Jupyter Book.
+
+``timid reproduce`` executes :data:`NOTEBOOKS` in order, injecting the profile,
+data root, output folder and seed into each notebook's ``parameters`` cell, and
+writes the executed copies to ``<out>/book/notebooks/`` where ``_toc.yml``
+points. A notebook whose executed copy was made from the same source and
+parameters is skipped (``force`` reruns it), so a stopped run resumes. Then
+Jupyter Book 1.x builds ``<out>/_build/html`` with execution off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from timid.errors import TimidError
+from timid.paths import REPO_ROOT
+from timid.profiles import get_profile
+
+NOTEBOOK_DIR = REPO_ROOT / "notebooks"
+EXECUTED_DIR = Path("book") / "notebooks"
+BOOK_SOURCES = ("_config.yml", "_toc.yml", "book")
+KERNEL = "python3"
+
+#: Notebook stems in execution order, each with the parameter sets it runs with.
+NOTEBOOKS: tuple[tuple[str, tuple[dict[str, Any], ...]], ...] = (
+    ("00_walkthrough", ({},)),
+    ("01_dataset", ({},)),
+    ("02_features", ({},)),
+    ("03_train", ({"task": "mutex"}, {"task": "ordering"})),
+)
+
+
+class NotebookFailedError(TimidError):
+    """A notebook raised during execution; the message names it and the cell."""
+
+    exit_code = 1
+
+
+@dataclass(frozen=True)
+class NotebookRun:
+    """One execution of a source notebook with its own parameters."""
+
+    stem: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return "_".join([self.stem, *(str(v) for v in self.params.values())])
+
+    @property
+    def source(self) -> Path:
+        return NOTEBOOK_DIR / f"{self.stem}.ipynb"
+
+
+def plan(only: list[str] | None = None) -> list[NotebookRun]:
+    """The runs to execute, in order; ``only`` keeps runs by stem or by run name."""
+    runs = [NotebookRun(stem, params) for stem, variants in NOTEBOOKS for params in variants]
+    if only:
+        known = {r.stem for r in runs} | {r.name for r in runs}
+        unknown = [name for name in only if name not in known]
+        if unknown:
+            raise TimidError(f"unknown notebook {unknown[0]!r} (choose from: {', '.join(sorted(known))})")
+        runs = [r for r in runs if r.stem in only or r.name in only]
+    for run in runs:
+        if not run.source.exists():
+            raise TimidError(f"notebook {run.source} not found")
+    return runs
+
+
+def _fingerprint(run: NotebookRun, parameters: dict[str, Any]) -> str:
+    digest = hashlib.sha256(run.source.read_bytes())
+    digest.update(json.dumps(parameters, sort_keys=True).encode())
+    return digest.hexdigest()
+
+
+def _is_current(path: Path, fingerprint: str) -> bool:
+    if not path.exists():
+        return False
+    try:
+        metadata = json.loads(path.read_text(encoding="utf-8")).get("metadata", {})
+    except (OSError, json.JSONDecodeError):
+        return False
+    return metadata.get("timid", {}).get("fingerprint") == fingerprint
+
+
+def _stamp(path: Path, fingerprint: str, parameters: dict[str, Any], seconds: float) -> None:
+    notebook = json.loads(path.read_text(encoding="utf-8"))
+    notebook.setdefault("metadata", {})["timid"] = {
+        "fingerprint": fingerprint, "parameters": parameters, "seconds": round(seconds, 1),
+    }
+    path.write_text(json.dumps(notebook, indent=1), encoding="utf-8")
+
+
+def _source_cell(source: Path, cell_source: str) -> int | str:
+    """1-based number of the source notebook's cell with this code (papermill counts its own)."""
+    cells = json.loads(source.read_text(encoding="utf-8"))["cells"]
+    for number, cell in enumerate(cells, start=1):
+        if "".join(cell["source"]).strip() == cell_source.strip():
+            return number
+    return "?"
+
+
+def execute(run: NotebookRun, out: Path, parameters: dict[str, Any], force: bool = False) -> str:
+    """Execute one run into ``out/book/notebooks/<name>.ipynb``; returns "ran" or "skipped"."""
+    import papermill
+    from papermill.exceptions import PapermillExecutionError
+
+    params = {**parameters, **run.params}
+    target = out / EXECUTED_DIR / f"{run.name}.ipynb"
+    fingerprint = _fingerprint(run, params)
+    if not force and _is_current(target, fingerprint):
+        return "skipped"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    running = target.with_name(f".{run.name}.running.ipynb")
+    failed = target.with_name(f"{run.name}.failed.ipynb")
+    failed.unlink(missing_ok=True)
+    start = time.perf_counter()
+    try:
+        papermill.execute_notebook(
+            str(run.source), str(running), parameters=params, kernel_name=KERNEL,
+            progress_bar=False, cwd=str(out),
+        )
+    except PapermillExecutionError as err:
+        os.replace(running, failed)
+        first_line = err.source.strip().splitlines()[0] if err.source.strip() else ""
+        raise NotebookFailedError(
+            f"notebook {run.source.name} ({run.name}) failed in cell {_source_cell(run.source, err.source)}"
+            f" [{first_line[:60]}]: {err.ename}: {err.evalue}; executed copy: {failed}"
+        ) from None
+    except Exception as err:  # kernel died, missing parameters cell, ...
+        running.unlink(missing_ok=True)
+        raise NotebookFailedError(f"notebook {run.source.name} ({run.name}) could not run: {err}") from None
+    _stamp(running, fingerprint, params, time.perf_counter() - start)
+    os.replace(running, target)
+    return "ran"
+
+
+def stage_book_sources(out: Path) -> None:
+    """Copy the book's configuration and pages into ``out`` unless it is the repository."""
+    if out.resolve() == REPO_ROOT.resolve():
+        return
+    for name in BOOK_SOURCES:
+        source, dest = REPO_ROOT / name, out / name
+        if source.is_dir():
+            shutil.copytree(source, dest, dirs_exist_ok=True,
+                            ignore=shutil.ignore_patterns("notebooks", "_build"))
+        else:
+            shutil.copy2(source, dest)
+
+
+def build_site(out: Path) -> Path:
+    """Build the site of ``out`` with Jupyter Book (execution off); returns ``_build/html``."""
+    stage_book_sources(out)
+    jupyter_book = Path(sys.executable).with_name("jupyter-book")
+    command = [str(jupyter_book), "build", str(out), "--quiet"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        tail = "\n".join((result.stdout + result.stderr).strip().splitlines()[-15:])
+        raise TimidError(f"jupyter-book build of {out} failed:\n{tail}")
+    return out / "_build" / "html"
+
+
+def reproduce(profile: str, out: Path | None = None, data_root: Path | None = None,
+              seed: int = 0, only: list[str] | None = None, force: bool = False,
+              book: bool = True, report: Callable[[str], None] = print) -> Path | None:
+    """Run the notebooks of ``profile`` in order, then build the site; returns its folder."""
+    from tqdm.auto import tqdm
+
+    get_profile(profile)  # unknown profile: fail before anything runs
+    out = Path(out or REPO_ROOT).resolve()
+    data_root = Path(data_root or os.environ.get("TIMID_DATA", REPO_ROOT / "data")).resolve()
+    runs = plan(only)
+    parameters = {"profile": profile, "data_root": str(data_root),
+                  "output_dir": str(out / "outputs" / profile), "seed": seed}
+    bar = tqdm(runs, desc="notebooks", unit="nb", file=sys.stderr)
+    for run in bar:
+        bar.set_postfix_str(run.name)
+        start = time.perf_counter()
+        status = execute(run, out, parameters, force=force)
+        report(f"{run.name}: {status} ({time.perf_counter() - start:.1f} s)")
+    if not book:
+        return None
+    start = time.perf_counter()
+    html = build_site(out)
+    report(f"site: {html / 'index.html'} ({time.perf_counter() - start:.1f} s)")
+    return html
