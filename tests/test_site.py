@@ -31,8 +31,10 @@ def chromium_binary():
     pytest.skip("Chromium not found: install it with `apt-get install -y chromium` to run this test")
 
 
+# --virtual-time-budget lets the page follow index.html's redirect and finish its scripts.
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                  "--disable-dev-shm-usage", "--virtual-time-budget=5000"]
 
 
 def test_index_renders_title_and_table_of_contents_in_headless_chromium(tiny_site, tmp_path):
