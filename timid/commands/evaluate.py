@@ -1,13 +1,30 @@
-"""`timid evaluate`: evaluate a checkpoint on a dataset's test split."""
+"""`timid evaluate`: every metric of a checkpoint on a dataset's test split.
 
-from timid.errors import NotBuiltError
+The paper's AP, AR and F1, frame-level PR-AUC and ROC-AUC, video-level ROC-AUC
+and the inference time of the whole test set, per domain (``sim``, ``shifted``).
+"""
+
+from __future__ import annotations
+
+import json
+
+from timid.commands import add_data_root_argument
 
 HELP = "evaluate a checkpoint on a dataset's test split"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("rest", nargs="*", help="arguments of the stage, once it is built")
+    parser.add_argument("--ckpt", required=True, help="checkpoint written by timid train")
+    parser.add_argument("--dataset", required=True, help="dataset name or release:<benchmark>")
+    parser.add_argument("--domain", default=None, choices=("sim", "shifted", "real"),
+                        help="one test domain (default: all)")
+    parser.add_argument("--out", default=None, metavar="FILE.json", help="write the metrics here")
+    add_data_root_argument(parser)
 
 
 def run(args) -> int:
-    raise NotBuiltError("not built yet: this stage is the subject of issue #5")
+    from timid.lit import evaluate
+
+    metrics = evaluate(args.ckpt, args.dataset, args.domain, args.data_root, args.out)
+    print(json.dumps(metrics, indent=2, sort_keys=True))
+    return 0

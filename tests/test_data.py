@@ -1,0 +1,198 @@
+"""Data module over cached features: synthetic trees with a planted mistake signal.
+
+``make_feature_tree`` is imported by the other training tests: it writes a
+manifest, frame labels, features (with their JSON) and prompt features the way
+the dataset and feature stages do, with a signal on the mistake segments.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from timid import paths
+from timid.data import (FeatureDataset, TIMIDDataModule, check_features, collate_padded,
+                        load_training_data, manifest_videos, uniform_bins)
+from timid.errors import TimidError
+from timid.features.segments import segment_labels
+from timid.io import atomic_save_npy, atomic_write_json
+from timid.manifest import Episode, Manifest, save_manifest
+
+BACKBONE, ENCODER = "fakenet", "fakeprompt"
+SPLITS = {"train": 8, "val": 4, "test": 4}
+
+
+def make_feature_tree(root, dataset="synth", tasks=("mutex",), dim=16, text_dim=8, views=("top",),
+                      crops=1, seed=0, per_split=None, segment_length=16, signal=3.0,
+                      backbone=BACKBONE, encoder=ENCODER):
+    """Write a small generated-and-extracted dataset under ``root``; returns the manifest."""
+    rng = np.random.default_rng(seed)
+    episodes = []
+    for task in tasks:
+        for split, count in (per_split or SPLITS).items():
+            for domain in (("sim", "shifted") if split == "test" else ("sim",)):
+                for i in range(count if domain == "sim" else 2):
+                    episodes.append(Episode(id=f"{task}-{split}-{domain}-{i:02d}", task=task,
+                                            layout=0, domain=domain, label=i % 2, split=split,
+                                            n_frames=int(rng.integers(20, 30)) * segment_length,
+                                            fps=16, views=tuple(views)))
+    manifest = Manifest(name=dataset, config={}, episodes=episodes, seed=seed)
+    save_manifest(manifest, root)
+    for ep in episodes:
+        frames = np.zeros(ep.n_frames, dtype=np.uint8)
+        if ep.label:
+            start = int(rng.integers(0, ep.n_frames // 2))
+            frames[start:start + ep.n_frames // 4] = 1
+        atomic_save_npy(paths.labels_path(dataset, ep.id, root), frames)
+        truth = segment_labels(frames, segment_length)
+        for view in ep.views:
+            feats = rng.normal(size=(crops, len(truth), dim)).astype(np.float32)
+            feats[:, truth == 1, :4] += signal
+            out = paths.feature_path(dataset, backbone, ep.id, view, root)
+            atomic_save_npy(out, feats[0] if crops == 1 else feats)
+            atomic_write_json(out.with_suffix(".json"), {
+                "backbone": backbone, "dim": dim, "weights": "random", "input_size": 32,
+                "frames_per_segment": 2, "crops": crops, "segment_length": segment_length,
+                "fps": ep.fps, "n_frames": ep.n_frames, "T": len(truth)})
+    for task in tasks:
+        atomic_save_npy(paths.prompt_feature_path(dataset, encoder, task, root),
+              rng.normal(size=(2, text_dim)).astype(np.float32))
+    return manifest
+
+
+def test_items_follow_manifest_splits_and_domains(tmp_path):
+    make_feature_tree(tmp_path, views=("top", "side_a"))
+    data = load_training_data("synth", "mutex", BACKBONE, ENCODER, tmp_path)
+    assert len(data.train) == 2 * SPLITS["train"] and len(data.val) == 2 * SPLITS["val"]
+    assert set(data.tests) == {"sim", "shifted"}
+    assert len(data.tests["shifted"]) == 4 and all(i.domain == "shifted" for i in data.tests["shifted"])
+    assert data.feature_dim == 16 and data.prompts.shape == (2, 8)
+    assert data.feature_meta["backbone"] == BACKBONE and data.feature_meta["prompt_encoder"] == ENCODER
+    assert {i.key.split("__")[1] for i in data.train} == {"top", "side_a"}
+
+
+def test_training_batches_are_padded_with_lengths(tmp_path):
+    make_feature_tree(tmp_path, crops=3)
+    items = manifest_videos("synth", "mutex", "train", BACKBONE, tmp_path)
+    dataset = FeatureDataset(items, training=True, max_seqlen=200)
+    batch = collate_padded([dataset[0], dataset[1], dataset[2]])
+    lengths = [items[i].load_features().shape[1] for i in range(3)]
+    assert batch["lengths"].tolist() == lengths
+    assert batch["features"].shape == (3, max(lengths), 16)
+    assert torch.all(batch["features"][0, lengths[0]:] == 0)
+    eval_sample = FeatureDataset(items, training=False, max_seqlen=200)[0]
+    assert eval_sample["features"].shape == (3, lengths[0], 16)
+
+
+def test_training_picks_one_crop_of_the_video(tmp_path):
+    make_feature_tree(tmp_path, crops=3)
+    item = manifest_videos("synth", "mutex", "train", BACKBONE, tmp_path)[0]
+    crops = item.load_features()
+    sample = FeatureDataset([item], training=True, max_seqlen=200)[0]["features"].numpy()
+    assert any(np.array_equal(sample, crop) for crop in crops)
+
+
+def test_uniform_bins_average_long_videos():
+    features = np.arange(10, dtype=np.float32)[:, None]
+    binned = uniform_bins(features, 5)
+    assert binned[:, 0].tolist() == [0.5, 2.5, 4.5, 6.5, 8.5]
+    assert uniform_bins(features, 20) is features
+
+
+def test_datamodule_loaders(tmp_path):
+    make_feature_tree(tmp_path)
+    data = load_training_data("synth", "mutex", BACKBONE, ENCODER, tmp_path)
+    module = TIMIDDataModule(data, batch_size=4, max_seqlen=200, dim=16)
+    assert len(module.train_dataloader()) == 2
+    assert len(module.val_dataloader()) == SPLITS["val"]
+    assert [len(loader) for loader in module.test_dataloader()] == [4, 2]
+
+
+def test_features_and_labels_of_different_lengths(tmp_path):
+    make_feature_tree(tmp_path)
+    item = manifest_videos("synth", "mutex", "train", BACKBONE, tmp_path)[0]
+    np.save(item.feature_file, np.zeros((3, 16), dtype=np.float32))
+    with pytest.raises(TimidError, match="different lengths"):
+        item.load_features()
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_nan_or_infinite_features(tmp_path, bad):
+    make_feature_tree(tmp_path)
+    item = manifest_videos("synth", "mutex", "train", BACKBONE, tmp_path)[0]
+    features = np.load(item.feature_file)
+    features[1, 2] = bad
+    np.save(item.feature_file, features)
+    with pytest.raises(TimidError, match="NaN or infinite"):
+        item.load_features()
+
+
+def test_wrong_feature_shape_and_dimension():
+    with pytest.raises(TimidError, match="must be"):
+        check_features(np.zeros(5), "x.npy")
+    with pytest.raises(TimidError, match="dimension 4, expected 8"):
+        check_features(np.zeros((3, 4)), "x.npy", dim=8)
+
+
+def test_empty_split_names_it(tmp_path):
+    make_feature_tree(tmp_path, per_split={"train": 4, "test": 2})
+    with pytest.raises(TimidError, match="val split is empty"):
+        load_training_data("synth", "mutex", BACKBONE, ENCODER, tmp_path)
+    with pytest.raises(TimidError, match="task 'ordering'.*train split is empty"):
+        load_training_data("synth", "ordering", BACKBONE, ENCODER, tmp_path)
+
+
+def test_missing_features_and_prompts_name_the_file(tmp_path):
+    make_feature_tree(tmp_path)
+    paths.prompt_feature_path("synth", ENCODER, "mutex", tmp_path).unlink()
+    with pytest.raises(FileNotFoundError, match="mutex.npy: no prompt features"):
+        load_training_data("synth", "mutex", BACKBONE, ENCODER, tmp_path)
+    item = manifest_videos("synth", "mutex", "train", BACKBONE, tmp_path)[0]
+    item.feature_file.unlink()
+    with pytest.raises(FileNotFoundError, match="no features"):
+        item.load_features()
+
+
+def make_release_tree(root, train_videos=10, test_videos=4, crops=2, steps=12, seed=0):
+    """A miniature of the authors' release layout (I3D 1024-d crops, CLIP 512-d prompts)."""
+    rng = np.random.default_rng(seed)
+    folder = root / "release" / "mutex"
+    folder.mkdir(parents=True)
+    labels, lists, gt = {}, {"train": [], "test": []}, []
+    for split, count in (("train", train_videos), ("test", test_videos)):
+        for v in range(count):
+            episode = f"{split}{v:03d}"
+            labels[episode] = v % 2
+            frames = np.zeros(16 * steps, dtype=np.int64)
+            if v % 2:
+                frames[16 * 3:16 * 6] = 1
+            if split == "test":
+                gt.append(frames)
+            for crop in range(crops):
+                name = f"episode_{episode}_i3d_{crop}.npy"
+                lists[split].append(name)
+                features = rng.normal(size=(steps, 1024)).astype(np.float32)
+                features[3:6, :8] += 3.0 * (v % 2)
+                np.save(folder / name, features)
+    (folder / "train_list.list").write_text("\n".join(lists["train"]) + "\n")
+    (folder / "test_list.list").write_text("\n".join(lists["test"]) + "\n")
+    np.save(folder / "gt.npy", np.concatenate(gt))
+    np.save(folder / "mutex-prompt.npy", rng.normal(size=(2, 512)).astype(np.float32))
+    atomic_write_json(root / "release" / "video_labels.json", {"mutex": labels})
+
+
+def test_release_adapter_gives_the_same_items(tmp_path):
+    make_release_tree(tmp_path)
+    data = load_training_data("release:mutex", "mutex", BACKBONE, ENCODER, tmp_path)
+    assert (len(data.train), len(data.val)) == (8, 2)
+    assert sorted(v.label for v in data.val) == [0, 1]  # stratified
+    assert set(data.tests) == {"sim"} and len(data.tests["sim"]) == 4
+    test_item = data.tests["sim"][1]
+    assert test_item.load_features().shape == (2, 12, 1024)
+    assert test_item.load_frame_labels().sum() == 48 and data.train[0].load_frame_labels() is None
+    assert data.prompts.shape == (2, 512) and data.feature_meta["backbone"] == "i3d"
+    sample = FeatureDataset(data.train, training=True, max_seqlen=8)[0]
+    assert sample["features"].shape == (8, 1024)  # one crop, 12 segments averaged into 8 bins
+    with pytest.raises(TimidError, match="does not match task"):
+        load_training_data("release:mutex", "ordering", BACKBONE, ENCODER, tmp_path)

@@ -1,0 +1,190 @@
+"""Lightning training, checkpoints, resume, evaluation and their CLI, on synthetic features."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from test_data import BACKBONE, ENCODER, make_feature_tree
+from timid import paths
+from timid.cli import main
+from timid.errors import TimidError
+from timid.lit import evaluate, load_checkpoint, train
+
+TRAIN = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER, progress=False)
+
+
+def run(tmp_path, name, **kwargs):
+    return train("synth", "mutex", out=tmp_path / name, data_root=tmp_path, **(TRAIN | kwargs))
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("lit")
+    make_feature_tree(root, dim=16, text_dim=8)
+    return root, run(root, "run", epochs=3)
+
+
+def test_training_writes_checkpoints_logs_and_metrics(trained):
+    root, result = trained
+    assert result.best_checkpoint == result.out_dir / "checkpoints" / "best.ckpt"
+    assert (result.out_dir / "checkpoints" / "last.ckpt").is_file()
+    log = pd.read_csv(result.out_dir / "logs" / "version_0" / "metrics.csv")
+    assert {"train/loss", "train/bce", "train/contrastive", "val/bce", "val/video_auc"} <= set(log)
+    assert sorted(log["epoch"].unique()) == [0, 1, 2]
+    saved = json.loads((result.out_dir / "metrics.json").read_text())
+    assert set(saved["test"]) == {"sim", "shifted"}
+    for metrics in result.metrics.values():
+        assert {"AP", "AR", "F1", "pr_auc", "roc_auc", "video_roc_auc", "inference_seconds"} <= set(metrics)
+        assert 0 <= metrics["AP"] <= 1 and metrics["inference_seconds"] > 0
+
+
+def test_best_checkpoint_is_chosen_on_validation(trained):
+    root, result = trained
+    log = pd.read_csv(result.out_dir / "logs" / "version_0" / "metrics.csv").dropna(subset=["val/bce"])
+    best_epoch = int(log.loc[log["val/bce"].idxmin(), "epoch"])
+    assert torch.load(result.best_checkpoint, weights_only=False)["epoch"] == best_epoch
+
+
+def test_checkpoint_carries_what_prediction_needs(trained):
+    root, result = trained
+    module = load_checkpoint(result.best_checkpoint)
+    prompts = np.load(paths.prompt_feature_path("synth", ENCODER, "mutex", root))
+    np.testing.assert_array_equal(module.prompts.numpy(), prompts)
+    hp = module.hparams
+    assert (hp.task, hp.dataset, hp.variant, hp.feature_dim, hp.text_dim) == ("mutex", "synth", "full", 16, 8)
+    assert hp.feature_meta["backbone"] == BACKBONE and hp.prompt_encoder == ENCODER
+    assert hp.lr == 1e-3 and hp.epochs == 3
+
+
+def test_same_seed_same_metrics(trained, tmp_path):
+    root, result = trained
+    again = train("synth", "mutex", out=tmp_path / "again", data_root=root, epochs=3, **TRAIN)
+    for domain, metrics in result.metrics.items():
+        for name, value in metrics.items():
+            if name != "inference_seconds":
+                assert again.metrics[domain][name] == pytest.approx(value, nan_ok=True), name
+
+
+def test_model_learns_the_planted_signal(tmp_path):
+    make_feature_tree(tmp_path, dim=32, text_dim=8, per_split={"train": 12, "val": 4, "test": 6})
+    result = run(tmp_path, "learn", epochs=25)
+    assert result.metrics["sim"]["roc_auc"] > 0.85
+    assert result.metrics["sim"]["video_roc_auc"] > 0.85
+
+
+def test_existing_run_needs_resume_and_resume_continues(trained, tmp_path):
+    root, result = trained
+    with pytest.raises(TimidError, match="pass --resume"):
+        train("synth", "mutex", out=result.out_dir, data_root=root, epochs=3, **TRAIN)
+    first = train("synth", "mutex", out=tmp_path / "r", data_root=root, epochs=2, **TRAIN)
+    assert torch.load(first.out_dir / "checkpoints" / "last.ckpt", weights_only=False)["epoch"] == 1
+    resumed = train("synth", "mutex", out=tmp_path / "r", data_root=root, epochs=4, resume=True, **TRAIN)
+    assert torch.load(resumed.out_dir / "checkpoints" / "last.ckpt", weights_only=False)["epoch"] == 3
+    log = pd.read_csv(resumed.out_dir / "logs" / "version_1" / "metrics.csv")
+    assert sorted(log["epoch"].unique()) == [2, 3]
+
+
+def test_evaluate_matches_training_metrics_and_writes_json(trained, tmp_path):
+    root, result = trained
+    out = tmp_path / "eval.json"
+    metrics = evaluate(result.best_checkpoint, "synth", data_root=root, out=out)
+    assert metrics["sim"]["AP"] == pytest.approx(result.metrics["sim"]["AP"])
+    assert json.loads(out.read_text())["test"]["shifted"]["F1"] == pytest.approx(metrics["shifted"]["F1"])
+    assert set(evaluate(result.best_checkpoint, "synth", "shifted", root)) == {"shifted"}
+
+
+def test_cli_evaluate_prints_metrics(trained, capsys, tmp_path):
+    root, result = trained
+    code = main(["evaluate", "--ckpt", str(result.best_checkpoint), "--dataset", "synth",
+                 "--domain", "sim", "--data-root", str(root), "--out", str(tmp_path / "m.json")])
+    assert code == 0
+    assert json.loads(capsys.readouterr().out)["sim"]["videos"] == 4
+
+
+def test_wrong_feature_dimension_for_checkpoint(trained, tmp_path):
+    root, result = trained
+    make_feature_tree(tmp_path, dim=20, text_dim=8)
+    with pytest.raises(TimidError, match="expects dimension 16"):
+        evaluate(result.best_checkpoint, "synth", data_root=tmp_path)
+
+
+def test_unreadable_or_foreign_checkpoint(tmp_path, capsys):
+    garbage = tmp_path / "garbage.ckpt"
+    garbage.write_bytes(b"not a checkpoint")
+    with pytest.raises(TimidError, match="garbage.ckpt: not a readable TIMID checkpoint"):
+        load_checkpoint(garbage)
+    foreign = tmp_path / "foreign.ckpt"
+    torch.save({"state_dict": {"w": torch.zeros(1)}}, foreign)
+    with pytest.raises(TimidError, match="foreign.ckpt: not a readable TIMID checkpoint"):
+        load_checkpoint(foreign)
+    with pytest.raises(FileNotFoundError, match="missing.ckpt: checkpoint not found"):
+        load_checkpoint(tmp_path / "missing.ckpt")
+    assert main(["evaluate", "--ckpt", str(garbage), "--dataset", "synth"]) == 2
+    assert "not a readable TIMID checkpoint" in capsys.readouterr().err
+
+
+def test_empty_test_split(trained, tmp_path):
+    root, result = trained
+    make_feature_tree(tmp_path, dim=16, text_dim=8, per_split={"train": 2, "val": 2})
+    manifest = json.loads(paths.manifest_path("synth", tmp_path).read_text())
+    manifest["episodes"] = [ep for ep in manifest["episodes"] if ep["split"] != "test"]
+    paths.manifest_path("synth", tmp_path).write_text(json.dumps(manifest))
+    with pytest.raises(TimidError, match="test split of task 'mutex' is empty"):
+        evaluate(result.best_checkpoint, "synth", data_root=tmp_path)
+
+
+def test_unknown_task_and_variant(tmp_path):
+    with pytest.raises(TimidError, match="unknown task 'bridge'"):
+        train("synth", "bridge", out=tmp_path / "x", data_root=tmp_path, **TRAIN)
+    make_feature_tree(tmp_path)
+    with pytest.raises(ValueError, match="unknown variant"):
+        train("synth", "mutex", out=tmp_path / "y", data_root=tmp_path, variant="both", **TRAIN)
+
+
+@pytest.mark.parametrize("variant", ["semantic_only", "temporal_only"])
+def test_ablation_variants_train(trained, tmp_path, variant):
+    root, _ = trained
+    result = train("synth", "mutex", out=tmp_path / variant, data_root=root, epochs=1,
+                   variant=variant, **TRAIN)
+    assert load_checkpoint(result.best_checkpoint).hparams.variant == variant
+
+
+def test_training_figures_and_tables(trained):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from timid.lit import domain_test_sets, evaluate_tests
+    from timid.plots_train import (metrics_table, pick_videos, plot_training_curves,
+                                   plot_video_scores, read_training_log)
+
+    root, result = trained
+    log = read_training_log(result.out_dir)
+    assert log["epoch"].tolist() == [0, 1, 2] and log[["train/loss", "val/bce"]].notna().all().all()
+    assert len(plot_training_curves(log).axes) == 2
+    table = metrics_table(result.metrics)
+    assert table.loc["sim", "AP (%)"] == pytest.approx(100 * result.metrics["sim"]["AP"])
+    module = load_checkpoint(result.best_checkpoint)
+    _, scored = evaluate_tests(module, domain_test_sets(module, "synth", data_root=root))
+    chosen = pick_videos(scored["sim"], 3)
+    assert [v.label for v in chosen] == [1, 1, 0]
+    assert len(plot_video_scores(chosen, fps=16).axes) == 3
+    with pytest.raises(FileNotFoundError, match="no CSV logs"):
+        read_training_log(root / "nothing")
+
+
+def test_training_and_evaluating_on_the_release(tmp_path):
+    from test_data import make_release_tree
+
+    make_release_tree(tmp_path)
+    result = train("release:mutex", "mutex", out=tmp_path / "rel", data_root=tmp_path, epochs=1,
+                   **TRAIN)
+    assert result.metrics["sim"]["videos"] == 4
+    module = load_checkpoint(result.best_checkpoint)
+    assert module.hparams.feature_dim == 1024 and module.hparams.text_dim == 512
+    metrics = evaluate(result.best_checkpoint, "release:mutex", data_root=tmp_path)
+    assert metrics["sim"]["F1"] == pytest.approx(result.metrics["sim"]["F1"])

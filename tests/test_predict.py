@@ -1,0 +1,110 @@
+"""`timid predict`: a raw video to per-frame probabilities, CSV, plot and intervals.
+
+The feature extractor is replaced by a fake (the real backbones are tested with
+the features stage); the video file and everything after extraction are real.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from test_data import make_feature_tree
+from test_lit import TRAIN
+from timid.cli import main
+from timid.errors import TimidError
+from timid.features import backbones
+from timid.lit import load_checkpoint, train
+from timid.predict import mistake_intervals, predict_video
+
+N_FRAMES, FPS, SEGMENTS = 168, 8, 10  # 10 full segments + a tail of 8 frames (kept: 8 >= 16/2)
+
+
+class FakeReader:
+    def __init__(self, path):
+        self.path, self.n_frames = path, 0
+
+
+class FakeBackbone:
+    """Stands in for the extractor named in the checkpoint: fixed features, real frame count."""
+
+    def __init__(self, meta, features):
+        self.meta, self.features = meta, features
+
+    def segment_reader(self, path):
+        return FakeReader(path)
+
+    def extract_video_from(self, reader):
+        capture = cv2.VideoCapture(str(reader.path))
+        while capture.grab():
+            reader.n_frames += 1
+        capture.release()
+        return self.features
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    root = tmp_path_factory.mktemp("predict")
+    make_feature_tree(root, dim=16, text_dim=8)
+    return train("synth", "mutex", out=root / "run", data_root=root,
+                 epochs=1, **TRAIN).best_checkpoint
+
+
+@pytest.fixture
+def video(tmp_path):
+    path = tmp_path / "clip.mp4"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), FPS, (32, 32))
+    for i in range(N_FRAMES):
+        writer.write(np.full((32, 32, 3), i % 255, dtype=np.uint8))
+    writer.release()
+    return path
+
+
+@pytest.fixture
+def features(monkeypatch):
+    feats = np.random.default_rng(0).normal(size=(SEGMENTS + 1, 16)).astype(np.float32)
+    monkeypatch.setattr(backbones, "backbone_from_metadata", lambda meta, **_: FakeBackbone(meta, feats))
+    return feats
+
+
+def test_mistake_intervals():
+    probs = np.array([0.1, 0.6, 0.7, 0.2, 0.5, 0.5, 0.4, 0.9])
+    assert mistake_intervals(probs, fps=2) == [(0.5, 1.5), (2.0, 3.0), (3.5, 4.0)]
+    assert mistake_intervals(np.zeros(4), fps=2) == []
+
+
+def test_predict_video_scores_every_frame(checkpoint, video, features):
+    prediction = predict_video(video, "mutex", checkpoint)
+    expected = load_checkpoint(checkpoint).score_video(features)
+    assert prediction.frame_probabilities.shape == (N_FRAMES,)
+    np.testing.assert_allclose(prediction.frame_probabilities[::16], expected, rtol=1e-6)
+    assert prediction.fps == pytest.approx(FPS)
+    assert prediction.intervals == mistake_intervals(prediction.frame_probabilities, FPS)
+
+
+def test_cli_writes_csv_and_plot(checkpoint, video, features, tmp_path, capsys):
+    out = tmp_path / "pred"
+    code = main(["predict", str(video), "--task", "mutex", "--ckpt", str(checkpoint),
+                 "--out", str(out), "--threshold", "0.0"])
+    assert code == 0
+    table = pd.read_csv(out / "clip.probabilities.csv")
+    assert list(table.columns) == ["frame", "time_s", "probability"] and len(table) == N_FRAMES
+    assert table["time_s"].iloc[-1] == pytest.approx((N_FRAMES - 1) / FPS, abs=1e-3)
+    assert (out / "clip.probabilities.png").read_bytes()[:4] == b"\x89PNG"
+    printed = capsys.readouterr().out
+    assert f"mutex mistake at 0.00-{N_FRAMES / FPS:.2f} s" in printed  # threshold 0: every frame
+
+
+def test_task_the_checkpoint_was_not_trained_for(checkpoint, video, features, capsys):
+    with pytest.raises(TimidError, match="trained for task 'mutex', not 'ordering'"):
+        predict_video(video, "ordering", checkpoint)
+    assert main(["predict", str(video), "--task", "ordering", "--ckpt", str(checkpoint)]) == 2
+
+
+def test_features_of_the_wrong_dimension(checkpoint, video, monkeypatch):
+    wrong = np.zeros((SEGMENTS + 1, 12), dtype=np.float32)
+    monkeypatch.setattr(backbones, "backbone_from_metadata", lambda meta, **_: FakeBackbone(meta, wrong))
+    with pytest.raises(TimidError, match="expects dimension 16"):
+        predict_video(video, "mutex", checkpoint)

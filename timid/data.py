@@ -1,0 +1,304 @@
+"""Cached features and labels as Lightning data: one "video item" interface, two sources.
+
+A *video item* has ``key``, ``label`` (video level), ``domain``,
+``segment_length``, ``load_features() -> (C, T, D)`` float32 (C crops, 1 when
+the cache holds ``(T, D)``) and ``load_frame_labels() -> (n_frames,) | None``.
+Two sources build them:
+
+* a generated dataset: the manifest's episodes, one item per (episode, view),
+  features under :func:`timid.paths.feature_path`, frame labels under
+  :func:`timid.paths.labels_path`; train on the ``sim`` episodes of the
+  ``train`` split, choose the checkpoint on ``val``, test ``sim`` and
+  ``shifted`` (zero-shot, the paper's real videos) separately;
+* the authors' release (``dataset="release:<benchmark>"``), through
+  :mod:`timid.release`; it has no validation split, so one is carved from
+  training (stratified, seeded); ``<benchmark>_real`` is the zero-shot test.
+
+Training samples one random crop per video per epoch and, when a video has
+more than ``max_seqlen`` segments, averages them into ``max_seqlen`` uniform
+bins (all the content is kept, so the video label stays true); evaluation
+sees every crop at full length and averages the crops' probabilities.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from timid import paths
+from timid.errors import TimidError
+from timid.features.segments import SEGMENT_LENGTH, num_segments
+from timid.io import read_json
+from timid.manifest import load_manifest
+
+RELEASE_PREFIX = "release:"
+
+
+class VideoItem(Protocol):
+    key: str
+    label: int
+    domain: str
+    segment_length: int
+
+    def load_features(self) -> np.ndarray: ...
+
+    def load_frame_labels(self) -> np.ndarray | None: ...
+
+
+def check_features(array: np.ndarray, source: str, dim: int | None = None) -> np.ndarray:
+    """``(T, D)`` or ``(C, T, D)`` finite features as float32 ``(C, T, D)``; else a clear error."""
+    array = np.asarray(array)
+    if array.ndim == 2:
+        array = array[None]
+    if array.ndim != 3 or array.shape[1] == 0:
+        raise TimidError(f"{source}: features must be (T, D) or (C, T, D) with T > 0, "
+                         f"got shape {array.shape}")
+    if dim is not None and array.shape[-1] != dim:
+        raise TimidError(f"{source}: feature dimension {array.shape[-1]}, expected {dim}")
+    if not np.isfinite(array).all():
+        raise TimidError(f"{source}: features contain NaN or infinite values")
+    return array.astype(np.float32, copy=False)
+
+
+def feature_metadata(feature_file: Path) -> dict[str, Any]:
+    """The JSON written beside a feature file."""
+    return read_json(Path(feature_file).with_suffix(".json"))
+
+
+@dataclass(frozen=True)
+class ManifestVideo:
+    """One (episode, view) video of a generated dataset."""
+
+    key: str
+    label: int
+    domain: str
+    feature_file: Path
+    labels_file: Path
+    segment_length: int = SEGMENT_LENGTH
+
+    def load_features(self) -> np.ndarray:
+        if not self.feature_file.exists():
+            raise FileNotFoundError(f"{self.feature_file}: no features; run timid extract first")
+        features = check_features(np.load(self.feature_file), str(self.feature_file))
+        labels = self.load_frame_labels()
+        expected = num_segments(len(labels), self.segment_length)
+        if features.shape[1] != expected:
+            raise TimidError(f"{self.feature_file}: {features.shape[1]} segments but its labels "
+                             f"{self.labels_file} have {len(labels)} frames ({expected} segments "
+                             f"of {self.segment_length}): features and labels of different lengths")
+        return features
+
+    def load_frame_labels(self) -> np.ndarray:
+        if not self.labels_file.exists():
+            raise FileNotFoundError(f"{self.labels_file}: frame labels not found")
+        return np.load(self.labels_file).astype(np.uint8).ravel()
+
+
+@dataclass(frozen=True)
+class ReleaseItem:
+    """A video of the authors' release, adapted from :class:`timid.release.ReleaseVideo`."""
+
+    video: Any
+    domain: str = "sim"
+    segment_length: int = SEGMENT_LENGTH
+
+    @property
+    def key(self) -> str:
+        return str(self.video.id)
+
+    @property
+    def label(self) -> int:
+        return int(self.video.label)
+
+    def load_features(self) -> np.ndarray:
+        return check_features(self.video.load_features(), f"release video {self.key}")
+
+    def load_frame_labels(self) -> np.ndarray | None:
+        labels = self.video.frame_labels
+        return None if labels is None else np.asarray(labels).astype(np.uint8).ravel()
+
+
+@dataclass
+class TrainingData:
+    """Everything training needs: items per split, prompts and feature metadata."""
+
+    dataset: str
+    task: str
+    train: list
+    val: list
+    tests: dict[str, list]
+    prompts: np.ndarray  # (2, D_text)
+    feature_meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def feature_dim(self) -> int:
+        return int(self.train[0].load_features().shape[-1])
+
+
+def check_prompts(array: np.ndarray, source: str) -> np.ndarray:
+    array = np.asarray(array, dtype=np.float32)
+    if array.ndim != 2 or array.shape[0] != 2:
+        raise TimidError(f"{source}: prompt features must be (2, D_text), got {array.shape}")
+    if not np.isfinite(array).all():
+        raise TimidError(f"{source}: prompt features contain NaN or infinite values")
+    return array
+
+
+def manifest_videos(dataset: str, task: str, split: str, backbone: str,
+                    root: str | os.PathLike | None = None, domain: str | None = None) -> list:
+    """Video items of one split of a generated dataset (one per episode and view)."""
+    manifest = load_manifest(dataset, root)
+    items = []
+    for ep in manifest.select(task=task, split=split, domain=domain):
+        for view in ep.views:
+            feature_file = paths.feature_path(dataset, backbone, ep.id, view, root)
+            meta_file = feature_file.with_suffix(".json")
+            length = read_json(meta_file).get("segment_length", SEGMENT_LENGTH) \
+                if meta_file.exists() else SEGMENT_LENGTH
+            items.append(ManifestVideo(paths.video_key(ep.id, view), ep.label, ep.domain,
+                                       feature_file, paths.labels_path(dataset, ep.id, root),
+                                       int(length)))
+    return items
+
+
+def _require(items: list, what: str) -> list:
+    if not items:
+        raise TimidError(f"{what} is empty: no videos to use")
+    return items
+
+
+def manifest_training_data(dataset: str, task: str, backbone: str, prompt_encoder: str,
+                           root: str | os.PathLike | None = None) -> TrainingData:
+    """Train/val/test items of a generated dataset (train on sim; test sim and shifted)."""
+    where = f"dataset {dataset!r}, task {task!r}"
+    train = _require(manifest_videos(dataset, task, "train", backbone, root, "sim"),
+                     f"{where}: the train split")
+    val = _require(manifest_videos(dataset, task, "val", backbone, root, "sim"),
+                   f"{where}: the val split")
+    tests = {domain: manifest_videos(dataset, task, "test", backbone, root, domain)
+             for domain in ("sim", "shifted")}
+    tests = {name: items for name, items in tests.items() if items}
+    prompt_file = paths.prompt_feature_path(dataset, prompt_encoder, task, root)
+    if not prompt_file.exists():
+        raise FileNotFoundError(f"{prompt_file}: no prompt features; run timid extract first")
+    prompts = check_prompts(np.load(prompt_file), str(prompt_file))
+    meta_file = train[0].feature_file.with_suffix(".json")
+    meta = read_json(meta_file) if meta_file.exists() else {"backbone": backbone}
+    meta = meta | {"prompt_encoder": prompt_encoder}
+    return TrainingData(dataset, task, train, val, tests, prompts, meta)
+
+
+def release_training_data(benchmark: str, root: str | os.PathLike, val_fraction: float = 0.2,
+                          seed: int = 0) -> TrainingData:
+    """Train/val/test items of the authors' release; val is carved from train, stratified."""
+    from sklearn.model_selection import train_test_split
+
+    from timid import release
+
+    videos = _require(release.load_release_split(root, benchmark, "train"),
+                      f"release {benchmark!r}: the train split")
+    labels = [int(v.label) for v in videos]
+    train, val = train_test_split(videos, test_size=val_fraction, random_state=seed,
+                                  stratify=labels)
+    tests = {"sim": [ReleaseItem(v) for v in release.load_release_split(root, benchmark, "test")]}
+    try:
+        real = release.load_release_split(root, f"{benchmark}_real", "test")
+        tests["real"] = [ReleaseItem(v, domain="real") for v in real]
+    except (FileNotFoundError, TimidError):
+        pass
+    prompts = check_prompts(release.load_release_prompts(root, benchmark),
+                            f"release {benchmark!r} prompts")
+    meta = {"backbone": "i3d", "weights": "authors' release", "segment_length": SEGMENT_LENGTH,
+            "prompt_encoder": "clip-release"}
+    return TrainingData(f"{RELEASE_PREFIX}{benchmark}", benchmark, [ReleaseItem(v) for v in train],
+                        [ReleaseItem(v) for v in val], tests, prompts, meta)
+
+
+def load_training_data(dataset: str, task: str, backbone: str, prompt_encoder: str,
+                       root: str | os.PathLike | None = None, seed: int = 0) -> TrainingData:
+    """Either source: ``release:<benchmark>`` or a generated dataset's name."""
+    if dataset.startswith(RELEASE_PREFIX):
+        benchmark = dataset[len(RELEASE_PREFIX):]
+        if benchmark != task:
+            raise TimidError(f"release benchmark {benchmark!r} does not match task {task!r}")
+        return release_training_data(benchmark, paths.data_root(root), seed=seed)
+    return manifest_training_data(dataset, task, backbone, prompt_encoder, root)
+
+
+def uniform_bins(features: np.ndarray, bins: int) -> np.ndarray:
+    """Average ``(T, D)`` features into ``bins`` uniform bins along T (when T > bins)."""
+    steps = features.shape[0]
+    if steps <= bins:
+        return features
+    edges = np.linspace(0, steps, bins + 1).round().astype(int)
+    return np.stack([features[a:b].mean(0) for a, b in zip(edges[:-1], edges[1:])])
+
+
+class FeatureDataset(Dataset):
+    """Training: one random crop per video, at most ``max_seqlen`` steps; eval: all crops."""
+
+    def __init__(self, items: list, training: bool, max_seqlen: int, dim: int | None = None) -> None:
+        self.items, self.training, self.max_seqlen, self.dim = items, training, max_seqlen, dim
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        item = self.items[index]
+        features = item.load_features()
+        if self.dim is not None and features.shape[-1] != self.dim:
+            raise TimidError(f"video {item.key}: feature dimension {features.shape[-1]}, "
+                             f"expected {self.dim}")
+        if self.training:
+            crop = int(torch.randint(features.shape[0], ()).item())
+            features = uniform_bins(features[crop], self.max_seqlen)
+        return {"features": torch.from_numpy(np.ascontiguousarray(features)),
+                "label": item.label, "key": item.key}
+
+
+def collate_padded(batch: list[dict[str, Any]]) -> dict[str, Any]:
+    """Pad ``(T_i, D)`` features to ``(B, max T, D)`` with explicit lengths."""
+    lengths = torch.tensor([b["features"].shape[0] for b in batch])
+    features = torch.nn.utils.rnn.pad_sequence([b["features"] for b in batch], batch_first=True)
+    return {"features": features, "lengths": lengths,
+            "labels": torch.tensor([b["label"] for b in batch]),
+            "keys": [b["key"] for b in batch]}
+
+
+def collate_video(batch: list[dict[str, Any]]) -> dict[str, Any]:
+    """One evaluation video: its crops ``(C, T, D)`` as the batch."""
+    (video,) = batch
+    crops, steps, _ = video["features"].shape
+    return {"features": video["features"], "lengths": torch.full((crops,), steps),
+            "labels": torch.tensor([video["label"]]), "keys": [video["key"]]}
+
+
+class TIMIDDataModule(L.LightningDataModule):
+    """Train (padded batches), val and test (one video of C crops per batch) loaders."""
+
+    def __init__(self, data: TrainingData, batch_size: int, max_seqlen: int,
+                 dim: int | None = None) -> None:
+        super().__init__()
+        self.data, self.batch_size, self.max_seqlen, self.dim = data, batch_size, max_seqlen, dim
+
+    def train_dataloader(self) -> DataLoader:
+        dataset = FeatureDataset(self.data.train, True, self.max_seqlen, self.dim)
+        return DataLoader(dataset, batch_size=self.batch_size, shuffle=True,
+                          collate_fn=collate_padded)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._eval_loader(self.data.val)
+
+    def test_dataloader(self) -> list[DataLoader]:
+        return [self._eval_loader(items) for items in self.data.tests.values()]
+
+    def _eval_loader(self, items: list) -> DataLoader:
+        return DataLoader(FeatureDataset(items, False, self.max_seqlen, self.dim), batch_size=1,
+                          collate_fn=collate_video)
