@@ -1,13 +1,38 @@
-"""`timid generate`: create the simulated dataset of a profile."""
+"""`timid generate`: create the simulated dataset of a profile.
 
-from timid.errors import NotBuiltError
+Writes ``<data root>/<profile>/`` (videos, frame labels, traces, manifest).
+Reruns skip finished episodes. With ``--manifest data_manifests/NAME`` it
+rebuilds a committed recipe instead and verifies every checksum.
+"""
 
 HELP = "create the simulated dataset of a profile"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("rest", nargs="*", help="arguments of the stage, once it is built")
+    parser.add_argument("--profile", default="default", help="tiny, default or paper (default: default)")
+    parser.add_argument("--seed", type=int, default=0, help="generator seed (default: 0)")
+    parser.add_argument("--data-root", default=None, help="data root (default: $TIMID_DATA or ./data)")
+    parser.add_argument("--workers", type=int, default=None, help="parallel processes (default: profile's)")
+    parser.add_argument("--manifest", default=None,
+                        help="rebuild this committed recipe and verify its checksums")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
 def run(args) -> int:
-    raise NotBuiltError("not built yet: this stage is the subject of issue #3")
+    from timid import paths
+    from timid.profiles import get_profile
+
+    if args.manifest:
+        from timid.sim.recipes import rebuild
+
+        manifest = rebuild(args.manifest, root=args.data_root, workers=args.workers,
+                           progress=not args.no_progress)
+        print(f"rebuilt {manifest.name}: {len(manifest.files)} files verified")
+    else:
+        from timid.sim.generate import generate_dataset
+
+        profile = get_profile(args.profile)
+        manifest = generate_dataset(profile, root=args.data_root, seed=args.seed, workers=args.workers,
+                                    progress=not args.no_progress)
+    print(f"{paths.manifest_path(manifest.name, args.data_root)}: {len(manifest.episodes)} episodes")
+    return 0

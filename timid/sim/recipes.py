@@ -1,0 +1,68 @@
+"""Committed dataset recipes (``data_manifests/``): write them, rebuild and verify from them.
+
+A recipe is a manifest without a data root: the profile's name, generator
+config, seed, episodes and the sha256 of every file. Rebuilding one generates
+the dataset with that config and seed and checks every checksum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from timid import paths
+from timid.errors import TimidError
+from timid.io import atomic_write_json, read_json
+from timid.manifest import Manifest
+from timid.profiles import get_profile
+from timid.sim.generate import code_version, dataset_config_from, generate_dataset, recipe_config
+
+RECIPES_DIR = paths.REPO_ROOT / "data_manifests"
+
+
+def recipe_path(name_or_path: str) -> Path:
+    """``data_manifests/tiny``, ``tiny``, or a path to a ``.json`` file."""
+    path = Path(name_or_path)
+    candidates = [path, path.with_suffix(".json"), RECIPES_DIR / path.name, RECIPES_DIR / f"{path.name}.json"]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f"{name_or_path}: no such recipe (looked for {', '.join(map(str, candidates))})")
+
+
+def write_recipe(manifest: Manifest, path: str | Path, note: str = "") -> Path:
+    data = manifest.to_json()
+    if note:
+        data["note"] = note
+    atomic_write_json(path, data)
+    return Path(path)
+
+
+def unbuilt_recipe(profile, seed: int = 0) -> Manifest:
+    """A recipe without episodes or checksums, for a profile too large to generate here."""
+    return Manifest(name=profile.name, config=recipe_config(profile, seed), episodes=[], seed=seed,
+                    code_version=code_version())
+
+
+def rebuild(recipe: str, root=None, workers: int | None = None, progress: bool = True) -> Manifest:
+    """Generate the dataset a recipe describes and verify its checksums (TimidError on mismatch)."""
+    path = recipe_path(recipe)
+    data = read_json(path)
+    expected = Manifest.from_json(data, source=str(path))
+    config = expected.config
+    if "dataset" not in config or "profile" not in config:
+        raise TimidError(f"{path}: recipe has no config.profile / config.dataset")
+    profile = replace(get_profile(config["profile"]), dataset=dataset_config_from(config["dataset"]))
+    built = generate_dataset(profile, root=root, seed=expected.seed, workers=workers, progress=progress)
+    if not expected.files:
+        return built
+    missing = sorted(set(expected.files) - set(built.files))
+    differ = sorted(rel for rel, digest in expected.files.items()
+                    if rel in built.files and built.files[rel] != digest)
+    extra = sorted(set(built.files) - set(expected.files))
+    if missing or differ or extra:
+        parts = [f"{label}: {', '.join(items[:20])}{' ...' if len(items) > 20 else ''}"
+                 for label, items in (("differ", differ), ("missing", missing), ("unexpected", extra)) if items]
+        raise TimidError(f"{path}: rebuilt dataset does not match the recipe's checksums "
+                         f"({len(differ) + len(missing) + len(extra)} files; " + "; ".join(parts) + ")")
+    return built
