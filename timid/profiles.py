@@ -22,8 +22,8 @@ class DatasetConfig:
     robots: int = 3
     views: tuple[str, ...] = ("top", "side_a", "side_b")
     image_size: int = 224
-    fps: int = 16
-    episode_seconds: float = 24.0
+    fps: int = 12
+    episode_seconds: float = 22.0
     shifted_per_task: int = 4  # shifted-domain executions per task (half normal, half mistake)
     test_fraction: float = 0.2
     val_fraction: float = 0.2  # of the training executions
@@ -41,7 +41,8 @@ class FeatureConfig:
     frames_per_segment: int = 4
     input_size: int = 224
     crops: int = 1
-    batch_size: int = 64
+    batch_size: int = 64  # frames per forward pass
+    precision: str = "bf16"  # "fp32" or "bf16" (autocast; fast on CPUs with AVX512-BF16/AMX)
 
 
 @dataclass(frozen=True)
@@ -79,15 +80,17 @@ PROFILES: dict[str, Profile] = {
         name="tiny",
         description="CI smoke scale: the whole pipeline in a few minutes",
         dataset=DatasetConfig(
-            layouts=1, plans_per_layout_task=4, image_size=96, fps=8,
-            episode_seconds=16.0, shifted_per_task=2,
+            layouts=1, plans_per_layout_task=6, image_size=96, fps=8,
+            episode_seconds=20.0, shifted_per_task=2,
         ),
         features=FeatureConfig(input_size=96, frames_per_segment=2, batch_size=32),
-        train=TrainConfig(epochs=3, batch_size=4),
+        train=TrainConfig(epochs=3, batch_size=4, lr=1e-3),
     ),
     "default": Profile(
         name="default",
         description="the embedded default: a 2-core CPU in well under an hour",
+        # lr above the release's 5e-5: a few optimiser steps per epoch here, ~350 there
+        train=TrainConfig(lr=3e-4),
     ),
     "paper": Profile(
         name="paper",
