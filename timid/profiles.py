@@ -42,7 +42,7 @@ class FeatureConfig:
     input_size: int = 224
     crops: int = 1
     batch_size: int = 64  # frames per forward pass
-    precision: str = "bf16"  # "fp32" or "bf16" (autocast; fast on CPUs with AVX512-BF16/AMX)
+    precision: str = "fp32"  # or "bf16": autocast, ~1.4x faster on CPUs with AVX512-BF16/AMX
 
 
 @dataclass(frozen=True)

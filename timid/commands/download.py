@@ -1,13 +1,25 @@
-"""`timid download`: fetch the authors' released benchmark."""
+"""`timid download`: fetch the authors' released benchmark into <data root>/release.
 
-from timid.errors import NotBuiltError
+Without ``--source`` the Hugging Face dataset nereagallego/TIMID-data is
+downloaded with huggingface_hub. ``--source DIR`` copies a local folder of the
+same layout instead (for instance the annotation files of the authors' list/
+folder, or a copy of the dataset made elsewhere). See timid.release for the
+layout the loader reads.
+"""
+
+from __future__ import annotations
 
 HELP = "fetch the authors' released benchmark"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("rest", nargs="*", help="arguments of the stage, once it is built")
+    parser.add_argument("--source", help="copy this local folder instead of downloading")
+    parser.add_argument("--data-root", help="data root (default: $TIMID_DATA or ./data)")
 
 
 def run(args) -> int:
-    raise NotBuiltError("not built yet: this stage is the subject of issue #4")
+    from timid.release import fetch_release
+
+    target = fetch_release(args.data_root, source=args.source)
+    print(f"release data in {target}")
+    return 0

@@ -1,13 +1,56 @@
-"""`timid extract`: extract video and prompt features of a dataset."""
+"""`timid extract`: extract video and prompt features of a dataset.
 
-from timid.errors import NotBuiltError
+Settings default to the profile's ``features`` section; the dataset defaults to
+the one the profile generates. Videos already extracted with the same settings
+are skipped. Exit status 1 when some videos could not be read (they are listed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
 
 HELP = "extract video and prompt features of a dataset"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("rest", nargs="*", help="arguments of the stage, once it is built")
+    parser.add_argument("--dataset", help="dataset name (default: the profile's name)")
+    parser.add_argument("--profile", default="default", help="profile (default: %(default)s)")
+    parser.add_argument("--backbone", help="video backbone (default: the profile's)")
+    parser.add_argument("--weights", help="backbone weights: a path, or a hub id for transformers")
+    parser.add_argument("--crops", type=int, help="spatial crops per video: 1, 5 or 10")
+    parser.add_argument("--precision", choices=("fp32", "bf16"), help="inference precision")
+    parser.add_argument("--devices", type=int, default=1,
+                        help="processes (CPU) or GPUs; >1 runs DDP, each rank a shard of videos")
+    parser.add_argument("--accelerator", default="cpu",
+                        help="Lightning accelerator: cpu, gpu or auto (default: %(default)s)")
+    parser.add_argument("--data-root", help="data root (default: $TIMID_DATA or ./data)")
+    parser.add_argument("--prompt-encoder", help="prompt encoder (default: the profile's)")
+    parser.add_argument("--prompt-weights", help="prompt encoder weights (folder, hub id or .npy)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace cached features made with other settings")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
 def run(args) -> int:
-    raise NotBuiltError("not built yet: this stage is the subject of issue #4")
+    from timid.features.cache import extract_dataset, extract_prompts, summary_lines
+    from timid.manifest import load_manifest
+    from timid.profiles import get_profile
+
+    profile = get_profile(args.profile)
+    requested = {"backbone": args.backbone, "weights": args.weights, "crops": args.crops,
+                 "precision": args.precision, "prompt_encoder": args.prompt_encoder}
+    changes = {key: value for key, value in requested.items() if value is not None}
+    if args.backbone not in (None, profile.features.backbone) and args.weights is None:
+        changes["weights"] = None  # the profile's weights belong to its own backbone
+    config = dataclasses.replace(profile.features, **changes)
+    dataset = args.dataset or profile.name
+    summary = extract_dataset(dataset, config, root=args.data_root, devices=args.devices,
+                              progress=not args.no_progress, overwrite=args.overwrite,
+                              accelerator=args.accelerator)
+    print("\n".join(summary_lines(summary)))
+    tasks = sorted({ep.task for ep in load_manifest(dataset, args.data_root).episodes})
+    written = extract_prompts(dataset, config.prompt_encoder, tasks, root=args.data_root,
+                              weights=args.prompt_weights)
+    for task, path in written.items():
+        print(f"prompts {task}: {path}")
+    return 1 if summary["failed"] else 0

@@ -1,1 +1,9 @@
-"""Feature extraction: 16-frame segments, video backbones, prompt encoders, cache."""
+"""Feature extraction: 16-frame segments, video backbones, prompt encoders, cache.
+
+Modules: :mod:`~timid.features.segments` (the segment rule), :mod:`~timid.features.video`
+(decoding segments), :mod:`~timid.features.crops`, :mod:`~timid.features.backbones`,
+:mod:`~timid.features.prompts`, :mod:`~timid.features.pretrained` (locating
+``transformers`` weights), :mod:`~timid.features.cache` (the on-disk cache),
+:mod:`~timid.features.distributed` (Lightning ``Trainer.predict`` over shards) and
+:mod:`~timid.features.show` (tables and plots for the notebooks).
+"""

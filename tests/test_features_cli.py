@@ -1,0 +1,42 @@
+"""`timid extract`: profile defaults, overrides, prompt features, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+from test_features_support import make_dataset
+from timid import paths
+from timid.cli import main
+from timid.features.cache import metadata_path
+
+
+def test_extract_uses_the_profile_and_writes_prompts(tmp_path, capsys):
+    make_dataset(tmp_path, name="tiny", episodes=2)
+    code = main(["extract", "--profile", "tiny", "--data-root", str(tmp_path), "--no-progress",
+                 "--precision", "fp32"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "4 extracted" in out
+    meta = json.loads(metadata_path(paths.feature_path(
+        "tiny", "efficientnet_lite0", "ep000", "top", tmp_path)).read_text())
+    assert (meta["input_size"], meta["frames_per_segment"], meta["precision"]) == (96, 2, "fp32")
+    for task in ("mutex", "ordering"):
+        assert paths.prompt_feature_path("tiny", "minilm", task, tmp_path).is_file()
+
+
+def test_failed_videos_give_exit_status_1_and_are_listed(tmp_path, capsys):
+    make_dataset(tmp_path, name="unit", episodes=1)
+    paths.video_path("unit", "ep000", "top", tmp_path).write_bytes(b"")
+    code = main(["extract", "--profile", "tiny", "--dataset", "unit", "--data-root",
+                 str(tmp_path), "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 1 and "failed:" in out and "empty file" in out
+
+
+def test_missing_dataset_and_bad_weights_are_one_line_errors(tmp_path, capsys):
+    assert main(["extract", "--dataset", "nothing", "--data-root", str(tmp_path)]) == 2
+    assert "no manifest" in capsys.readouterr().err
+    make_dataset(tmp_path, name="unit", episodes=1)
+    assert main(["extract", "--profile", "tiny", "--dataset", "unit", "--data-root",
+                 str(tmp_path), "--weights", str(tmp_path / "none.pth")]) == 2
+    assert "weights file not found" in capsys.readouterr().err

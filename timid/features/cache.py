@@ -1,0 +1,202 @@
+"""The feature cache: extract every video of a dataset once, and read features back.
+
+Each video's features go to :func:`timid.paths.feature_path` with a JSON of the
+same stem beside it: the backbone metadata (what determines the numbers), the
+video's fps, frame count, segment count ``T`` and sha256. A video whose JSON
+matches the request and whose file is unchanged is skipped; a cached entry made
+with other settings is an error unless ``overwrite`` is set. A video that fails
+to decode is reported in the summary and nothing is written for it. Extraction
+runs through Lightning's ``Trainer.predict``; with ``devices > 1`` each DDP rank
+(gloo on CPU) extracts and writes its own shard of the videos.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from functools import partial
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+import torch
+
+from timid import paths
+from timid.errors import TimidError
+from timid.features.backbones import VideoBackbone, get_backbone
+from timid.features.distributed import run_jobs
+from timid.features.prompts import PromptEncoder, encode_prompt_pair, get_prompt_encoder
+from timid.features.video import VideoError
+from timid.io import atomic_save_npy, atomic_write_json, read_json, sha256_file
+from timid.manifest import Manifest, load_manifest
+from timid.profiles import FeatureConfig
+
+VIDEO_FIELDS = ("dataset", "episode", "view", "fps", "n_frames", "T", "video_sha256")
+
+
+def metadata_path(array_path: Path) -> Path:
+    """The JSON beside a feature array."""
+    return Path(array_path).with_suffix(".json")
+
+
+def backbone_for(config: FeatureConfig, device: str = "cpu") -> VideoBackbone:
+    """The backbone a feature config asks for."""
+    return get_backbone(config.backbone, config.weights, input_size=config.input_size,
+                        frames_per_segment=config.frames_per_segment, crops=config.crops,
+                        batch_size=config.batch_size, device=device, precision=config.precision)
+
+
+def _backbone_part(meta: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in meta.items() if k not in VIDEO_FIELDS}
+
+
+def _differences(cached: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
+    keys = sorted(set(cached) | set(wanted))
+    return [f"{k}: cached {cached.get(k)!r}, requested {wanted.get(k)!r}"
+            for k in keys if cached.get(k) != wanted.get(k)]
+
+
+def _plan(manifest: Manifest, request: dict[str, Any], root, overwrite: bool):
+    """Split the dataset's videos into jobs to run and keys already extracted."""
+    jobs, skipped = [], []
+    for episode in manifest.episodes:
+        for view in episode.views:
+            video = paths.video_path(manifest.name, episode.id, view, root)
+            out = paths.feature_path(manifest.name, request["backbone"], episode.id, view, root)
+            key = paths.video_key(episode.id, view)
+            digest = sha256_file(video) if video.is_file() else None
+            meta_file = metadata_path(out)
+            if out.is_file() and meta_file.is_file():
+                cached = read_json(meta_file)
+                diffs = _differences(_backbone_part(cached), request)
+                if diffs and not overwrite:
+                    raise TimidError(f"{out}: cached features disagree with the request "
+                                     f"({'; '.join(diffs)}); pass overwrite to replace them")
+                if not diffs and cached.get("video_sha256") == digest:
+                    skipped.append(key)
+                    continue
+            jobs.append({"key": key, "dataset": manifest.name, "episode": episode.id,
+                         "view": view, "video": str(video), "out": str(out),
+                         "fps": episode.fps, "n_frames": episode.n_frames,
+                         "video_sha256": digest})
+    return jobs, skipped
+
+
+def extract_video_job(backbone: VideoBackbone, job: dict[str, Any]) -> dict[str, Any]:
+    """Extract one video and write its array and JSON; a bad video gives a failure record."""
+    start = time.perf_counter()
+    record = {"video": job["key"], "path": job["video"]}
+    try:
+        reader = backbone.segment_reader(job["video"])
+        features = backbone.extract_video_from(reader)
+        if reader.n_frames != job["n_frames"]:
+            raise VideoError(f"{job['video']}: decoded {reader.n_frames} frames, the manifest "
+                             f"says {job['n_frames']} (truncated or replaced video?)")
+    except (TimidError, FileNotFoundError) as err:
+        return record | {"status": "failed", "error": str(err)}
+    n_segments = int(features.shape[-2])
+    atomic_save_npy(job["out"], features.astype(np.float32))
+    atomic_write_json(metadata_path(Path(job["out"])), backbone.metadata() | {
+        "dataset": job["dataset"], "episode": job["episode"], "view": job["view"],
+        "fps": job["fps"], "n_frames": reader.n_frames, "T": n_segments,
+        "video_sha256": job["video_sha256"],
+    })
+    return record | {"status": "extracted", "seconds": time.perf_counter() - start,
+                     "video_frames": reader.n_frames,
+                     "backbone_frames": n_segments * backbone.frames_per_segment * backbone.crops}
+
+
+def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int = 1,
+                    progress: bool = True, *, overwrite: bool = False, accelerator: str = "cpu",
+                    threads: int | None = None) -> dict[str, Any]:
+    """Extract the features of every video of ``dataset``; returns a summary of the run."""
+    if devices < 1:
+        raise ValueError(f"devices must be >= 1, got {devices}")
+    manifest = load_manifest(dataset, root)
+    threads = threads or max(1, (os.cpu_count() or 1) // devices)
+    torch.set_num_threads(threads)
+    request = backbone_for(config).metadata()
+    jobs, skipped = _plan(manifest, request, root, overwrite)
+    start = time.perf_counter()
+    records = run_jobs(extract_video_job, partial(backbone_for, config), jobs,
+                       devices=min(devices, len(jobs)), accelerator=accelerator,
+                       progress=progress, threads=threads) if jobs else []
+    seconds = time.perf_counter() - start
+    done = [r for r in records if r["status"] == "extracted"]
+    video_frames = sum(r["video_frames"] for r in done)
+    return {
+        "dataset": dataset, "backbone": config.backbone, "metadata": request,
+        "videos": len(jobs) + len(skipped), "extracted": sorted(r["video"] for r in done),
+        "skipped": sorted(skipped),
+        "failed": sorted(({"video": r["video"], "path": r["path"], "error": r["error"]}
+                          for r in records if r["status"] == "failed"), key=lambda r: r["video"]),
+        "seconds": seconds, "video_seconds": sum(r["seconds"] for r in done),
+        "video_frames": video_frames,
+        "backbone_frames": sum(r["backbone_frames"] for r in done),
+        "video_frames_per_second": video_frames / seconds if seconds > 0 and done else 0.0,
+    }
+
+
+def load_features(dataset: str, backbone: str, episode: str, view: str, root=None) -> np.ndarray:
+    """A cached ``(T, D)`` / ``(C, T, D)`` array, checked against the JSON beside it."""
+    path = paths.feature_path(dataset, backbone, episode, view, root)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no features; run `timid extract --dataset {dataset} "
+                                f"--backbone {backbone}`")
+    meta = read_json(metadata_path(path))
+    array = np.load(path, allow_pickle=False)
+    expected = (meta.get("T"), meta.get("dim"))
+    if meta.get("crops", 1) != 1:
+        expected = (meta["crops"], *expected)
+    if meta.get("backbone") != backbone or array.shape != expected or array.dtype != np.float32:
+        raise TimidError(f"{path}: array {array.shape} {array.dtype} does not match its JSON "
+                         f"(backbone {meta.get('backbone')!r}, expected {expected} float32)")
+    return array
+
+
+def write_prompt_features(path: Path, encoder: PromptEncoder, prompt: str,
+                          mistake_prompt: str) -> np.ndarray:
+    """Encode a (task, mistake) prompt pair and write it with a JSON of the texts."""
+    pair = encode_prompt_pair(encoder, prompt, mistake_prompt)
+    atomic_save_npy(path, pair)
+    atomic_write_json(metadata_path(path), encoder.metadata() | {
+        "prompt": prompt, "mistake_prompt": mistake_prompt})
+    return pair
+
+
+def extract_prompts(dataset: str, encoder_name: str, tasks: Iterable[str], root=None,
+                    weights: str | None = None) -> dict[str, Path]:
+    """Write ``(2, D_text)`` prompt features of each task (prompts from :mod:`timid.specs`)."""
+    from timid.specs import get_task
+
+    encoder = get_prompt_encoder(encoder_name, weights)
+    written = {}
+    for name in tasks:
+        task = get_task(name)
+        path = paths.prompt_feature_path(dataset, encoder_name, name, root)
+        write_prompt_features(path, encoder, task.prompt, task.mistake_prompt)
+        written[name] = path
+    return written
+
+
+def load_prompt_features(dataset: str, encoder: str, task: str, root=None) -> np.ndarray:
+    """Cached ``(2, D_text)`` prompt features of a task."""
+    path = paths.prompt_feature_path(dataset, encoder, task, root)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no prompt features; run `timid extract --dataset "
+                                f"{dataset} --prompt-encoder {encoder}`")
+    array = np.load(path, allow_pickle=False)
+    if array.ndim != 2 or array.shape[0] != 2:
+        raise TimidError(f"{path}: expected a (2, D) array, got {array.shape}")
+    return array
+
+
+def summary_lines(summary: dict[str, Any]) -> Sequence[str]:
+    """A short human-readable account of an extraction run."""
+    lines = [f"{summary['dataset']} / {summary['backbone']}: {len(summary['extracted'])} "
+             f"extracted, {len(summary['skipped'])} already there, "
+             f"{len(summary['failed'])} failed of {summary['videos']} videos "
+             f"(D={summary['metadata']['dim']}, {summary['seconds']:.1f} s, "
+             f"{summary['video_frames_per_second']:.0f} video frames/s)"]
+    lines += [f"  failed: {f['error']}" for f in summary["failed"]]
+    return lines
