@@ -12,8 +12,8 @@ pytestmark = pytest.mark.slow
 
 def test_site_has_index_and_the_executed_walkthrough(tiny_site):
     html = tiny_site / "_build" / "html"
-    index = (html / "index.html").read_text()
-    assert "TIMID, reproduced" in index
+    assert 'url=book/intro.html' in (html / "index.html").read_text()
+    assert "TIMID, reproduced" in (html / "book" / "intro.html").read_text()
     walkthrough = (html / "book" / "notebooks" / "00_walkthrough.html").read_text()
     assert "profile &#39;tiny&#39;" in walkthrough or "profile 'tiny'" in walkthrough
     assert "G !(lion &amp; ball)" in walkthrough or "G !(lion & ball)" in walkthrough

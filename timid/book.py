@@ -77,8 +77,10 @@ def plan(only: list[str] | None = None) -> list[NotebookRun]:
 
 
 def _fingerprint(run: NotebookRun, parameters: dict[str, Any]) -> str:
+    """Source, parameters and the profile's definition: a change to any of them reruns."""
     digest = hashlib.sha256(run.source.read_bytes())
     digest.update(json.dumps(parameters, sort_keys=True).encode())
+    digest.update(json.dumps(get_profile(parameters["profile"]).to_dict(), sort_keys=True).encode())
     return digest.hexdigest()
 
 
