@@ -13,6 +13,7 @@ from test_data import BACKBONE, ENCODER, make_feature_tree
 from timid import paths
 from timid.cli import main
 from timid.errors import TimidError
+from timid.data import load_training_data
 from timid.lit import evaluate, load_checkpoint, train
 
 TRAIN = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER, progress=False)
@@ -188,3 +189,17 @@ def test_training_and_evaluating_on_the_release(tmp_path):
     assert module.hparams.feature_dim == 1024 and module.hparams.text_dim == 512
     metrics = evaluate(result.best_checkpoint, "release:mutex", data_root=tmp_path)
     assert metrics["sim"]["F1"] == pytest.approx(result.metrics["sim"]["F1"])
+
+
+def test_checkpoint_standardises_features_with_training_statistics(trained):
+    root, result = trained
+    module = load_checkpoint(result.best_checkpoint)
+    data = load_training_data("synth", "mutex", BACKBONE, ENCODER, root, 0)
+    rows = np.concatenate([item.load_features().reshape(-1, 16) for item in data.train])
+    np.testing.assert_allclose(module.feature_mean.numpy(), rows.mean(0), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(module.feature_std.numpy(), rows.std(0), rtol=1e-3, atol=1e-5)
+    features = torch.as_tensor(rows[None, :8])
+    lengths = torch.tensor([8])
+    standardised = (features - module.feature_mean) / module.feature_std
+    expected = module.model(standardised, lengths, module.prompts).logits
+    torch.testing.assert_close(module(features, lengths).logits, expected)

@@ -142,6 +142,28 @@ class TrainingData:
         return int(self.train[0].load_features().shape[-1])
 
 
+def feature_statistics(items: list) -> tuple[np.ndarray, np.ndarray]:
+    """Per-dimension mean and standard deviation over every segment (and crop) of ``items``.
+
+    TIMID standardises its input with these training-split statistics: raw
+    backbone features vary far less between videos (std ~0.1 per dimension for
+    EfficientNet-Lite0) than the unit-amplitude positional encoding added to
+    them, which otherwise drowns the signal.
+    """
+    count, total, squares = 0, 0.0, 0.0
+    for item in items:
+        rows = np.asarray(item.load_features(), dtype=np.float64)
+        rows = rows.reshape(-1, rows.shape[-1])
+        count += len(rows)
+        total = total + rows.sum(0)
+        squares = squares + (rows ** 2).sum(0)
+    if count == 0:
+        raise TimidError("no training segments to compute feature statistics from")
+    mean = total / count
+    std = np.sqrt(np.maximum(squares / count - mean ** 2, 0.0))
+    return mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32)
+
+
 def check_prompts(array: np.ndarray, source: str) -> np.ndarray:
     array = np.asarray(array, dtype=np.float32)
     if array.ndim != 2 or array.shape[0] != 2:

@@ -4,8 +4,10 @@
 :mod:`timid.losses`), validates every epoch on the validation split (MIL BCE
 of the crop-averaged logits, logged as ``val/bce``, and the video-level
 ROC-AUC ``val/video_auc``) and the checkpoint with the lowest ``val/bce`` is
-kept as ``best.ckpt`` (never chosen on test). The checkpoint carries what
-prediction needs without a dataset: the prompt features (a buffer), the task,
+kept as ``best.ckpt`` (never chosen on test). Input features are standardised
+per dimension with training-split statistics (:func:`timid.data.feature_statistics`),
+stored as buffers. The checkpoint carries what
+prediction needs without a dataset: the prompt features and feature statistics, the task,
 dataset, variant, hyper-parameters, feature metadata and prompt encoder name.
 
 :func:`train` is what the CLI and notebooks call; :func:`evaluate` scores a
@@ -30,8 +32,8 @@ from torch.nn import functional as F
 from torchmetrics.classification import BinaryAUROC
 
 from timid import paths
-from timid.data import (RELEASE_PREFIX, TIMIDDataModule, load_training_data, manifest_videos,
-                        release_training_data)
+from timid.data import (RELEASE_PREFIX, TIMIDDataModule, feature_statistics, load_training_data,
+                        manifest_videos, release_training_data)
 from timid.errors import TimidError
 from timid.io import atomic_write_json
 from timid.losses import TIMIDLoss, mil_pool
@@ -51,9 +53,10 @@ class TIMIDModule(L.LightningModule):
                  dropout: float = 0.2, gamma: float = 0.08, beta: float = 0.2, lr: float = 5e-5,
                  epochs: int = 50, contrastive_weight: float = 1.0,
                  feature_meta: dict[str, Any] | None = None, prompt_encoder: str = "",
-                 prompts: np.ndarray | None = None) -> None:
+                 prompts: np.ndarray | None = None,
+                 feature_stats: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         super().__init__()
-        self.save_hyperparameters(ignore=["prompts"])
+        self.save_hyperparameters(ignore=["prompts", "feature_stats"])
         self.model = TIMID(feature_dim, text_dim, hidden_dim, out_dim, heads, dropout, gamma, beta,
                            variant)
         self.criterion = TIMIDLoss(contrastive_weight)
@@ -62,9 +65,15 @@ class TIMIDModule(L.LightningModule):
         if initial.shape != (2, text_dim):
             raise ValueError(f"prompts must be (2, {text_dim}), got {tuple(initial.shape)}")
         self.register_buffer("prompts", initial)
+        mean, std = (np.zeros(feature_dim), np.ones(feature_dim)) if feature_stats is None \
+            else feature_stats
+        self.register_buffer("feature_mean", torch.as_tensor(np.asarray(mean, dtype=np.float32)))
+        self.register_buffer("feature_std", torch.as_tensor(np.asarray(std, dtype=np.float32)))
         self.val_auc = BinaryAUROC()
 
     def forward(self, features: torch.Tensor, lengths: torch.Tensor):
+        """Standardise with the training statistics, then TIMID."""
+        features = (features - self.feature_mean) / self.feature_std
         return self.model(features, lengths, self.prompts)
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
@@ -153,6 +162,7 @@ def train(dataset: str, task: str, *, variant: str | None = None, profile: str =
         beta=config.beta, lr=config.lr, epochs=config.epochs,
         contrastive_weight=config.contrastive_weight, feature_meta=data.feature_meta,
         prompt_encoder=prompt_encoder, prompts=data.prompts,
+        feature_stats=feature_statistics(data.train),
     )
     checkpoints = ModelCheckpoint(dirpath=out_dir / "checkpoints", filename="best", monitor=MONITOR,
                                   mode="min", save_last=True, enable_version_counter=False)
