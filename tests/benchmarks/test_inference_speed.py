@@ -1,7 +1,8 @@
 """Speed target: TIMID scores the whole default-profile test set in at most 1.2 s on 2 CPU cores.
 
 The test set is sized from the default profile (sim test executions times views, plus the
-shifted-domain videos), with the default backbone's 1280-d features and 384-d prompts.
+shifted-domain videos), with the default backbone's 2560-d features (EfficientNet-Lite0 appearance + motion) and
+384-d MiniLM prompts.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from timid.lit import TIMIDModule, score_items
 from timid.profiles import get_profile
 
 TARGET_SECONDS = 1.2
-FEATURE_DIM, TEXT_DIM = 1280, 384
+FEATURE_DIM, TEXT_DIM = 2 * 1280, 384
 
 
 @dataclass(frozen=True)
