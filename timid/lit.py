@@ -17,8 +17,11 @@ checkpoint on a dataset's test split(s) and returns every metric of
 
 from __future__ import annotations
 
+import logging
 import os
 import time
+import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -115,6 +118,23 @@ class TIMIDModule(L.LightningModule):
         return torch.sigmoid(logits).mean(0).cpu().numpy()
 
 
+@contextmanager
+def quiet_lightning(enabled: bool):
+    """Silence Lightning's start-up notes and a deprecation warning of its own (for notebooks)."""
+    if not enabled:
+        yield
+        return
+    logger = logging.getLogger("lightning.pytorch.utilities.rank_zero")
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\)")
+            yield
+    finally:
+        logger.setLevel(level)
+
+
 @dataclass
 class TrainResult:
     out_dir: Path
@@ -166,14 +186,15 @@ def train(dataset: str, task: str, *, variant: str | None = None, profile: str =
     )
     checkpoints = ModelCheckpoint(dirpath=out_dir / "checkpoints", filename="best", monitor=MONITOR,
                                   mode="min", save_last=True, enable_version_counter=False)
-    trainer = L.Trainer(
-        max_epochs=config.epochs, accelerator="cpu", devices=devices, strategy=strategy,
-        deterministic=True, logger=CSVLogger(out_dir, name="logs"), callbacks=[checkpoints],
-        enable_progress_bar=progress, enable_model_summary=False, log_every_n_steps=1,
-        num_sanity_val_steps=0,
-    )
     datamodule = TIMIDDataModule(data, config.batch_size, config.max_seqlen, data.feature_dim)
-    trainer.fit(module, datamodule=datamodule, ckpt_path=last if last.exists() else None)
+    with quiet_lightning(not progress):
+        trainer = L.Trainer(
+            max_epochs=config.epochs, accelerator="cpu", devices=devices, strategy=strategy,
+            deterministic=True, logger=CSVLogger(out_dir, name="logs"), callbacks=[checkpoints],
+            enable_progress_bar=progress, enable_model_summary=False, log_every_n_steps=1,
+            num_sanity_val_steps=0,
+        )
+        trainer.fit(module, datamodule=datamodule, ckpt_path=last if last.exists() else None)
     best = Path(checkpoints.best_model_path or last)
     if not trainer.is_global_zero:
         return TrainResult(out_dir, best)
