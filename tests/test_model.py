@@ -36,29 +36,28 @@ def test_padding_does_not_change_valid_outputs(variant):
     torch.testing.assert_close(together.features[0, :6], alone.features[0])
 
 
+def logits_before_and_after_changing_the_future(model):
+    """Logits of a 9-step video, and of the same video with steps 5.. strongly perturbed."""
+    x = torch.randn(1, 9, 12)
+    changed = x.clone()
+    changed[0, 5:] += 50 * torch.randn(4, 12)
+    prompts = torch.randn(2, 6)
+    return (model(x, torch.tensor([9]), prompts).logits,
+            model(changed, torch.tensor([9]), prompts).logits)
+
+
 def test_causal_stream_never_sees_the_future():
     model = make()
     temporal = model.temporal
     with torch.no_grad():
         temporal.alpha.fill_(-1e4)  # sigmoid(alpha) = 0: only the causal stream remains
-    x = torch.randn(1, 9, 12)
-    changed = x.clone()
-    changed[0, 5:] += 50 * torch.randn(4, 12)
-    prompts = torch.randn(2, 6)
-    a = model(x, torch.tensor([9]), prompts).logits
-    b = model(changed, torch.tensor([9]), prompts).logits
+    a, b = logits_before_and_after_changing_the_future(model)
     torch.testing.assert_close(a[0, :5], b[0, :5])
     assert not torch.allclose(a[0, 5:], b[0, 5:])
 
 
 def test_global_stream_sees_the_future():
-    model = make()
-    x = torch.randn(1, 9, 12)
-    changed = x.clone()
-    changed[0, 5:] += 50 * torch.randn(4, 12)
-    prompts = torch.randn(2, 6)
-    a = model(x, torch.tensor([9]), prompts).logits
-    b = model(changed, torch.tensor([9]), prompts).logits
+    a, b = logits_before_and_after_changing_the_future(make())
     assert not torch.allclose(a[0, :5], b[0, :5])
 
 
