@@ -9,12 +9,14 @@ layout the loader reads.
 
 from __future__ import annotations
 
+from timid.commands import add_data_root_argument
+
 HELP = "fetch the authors' released benchmark"
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--source", help="copy this local folder instead of downloading")
-    parser.add_argument("--data-root", help="data root (default: $TIMID_DATA or ./data)")
+    add_data_root_argument(parser)
 
 
 def run(args) -> int:

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import dataclasses
 
+from timid.commands import add_data_root_argument, add_profile_argument
+
 HELP = "extract video and prompt features of a dataset"
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--dataset", help="dataset name (default: the profile's name)")
-    parser.add_argument("--profile", default="default", help="profile (default: %(default)s)")
+    add_profile_argument(parser)
     parser.add_argument("--backbone", help="video backbone (default: the profile's)")
     parser.add_argument("--weights", help="backbone weights: a path, or a hub id for transformers")
     parser.add_argument("--crops", type=int, help="spatial crops per video: 1, 5 or 10")
@@ -23,7 +25,7 @@ def add_arguments(parser) -> None:
                         help="processes (CPU) or GPUs; >1 runs DDP, each rank a shard of videos")
     parser.add_argument("--accelerator", default="cpu",
                         help="Lightning accelerator: cpu, gpu or auto (default: %(default)s)")
-    parser.add_argument("--data-root", help="data root (default: $TIMID_DATA or ./data)")
+    add_data_root_argument(parser)
     parser.add_argument("--prompt-encoder", help="prompt encoder (default: the profile's)")
     parser.add_argument("--prompt-weights", help="prompt encoder weights (folder, hub id or .npy)")
     parser.add_argument("--overwrite", action="store_true",

@@ -5,13 +5,15 @@ Reruns skip finished episodes. With ``--manifest data_manifests/NAME`` it
 rebuilds a committed recipe instead and verifies every checksum.
 """
 
+from timid.commands import add_data_root_argument, add_profile_argument
+
 HELP = "create the simulated dataset of a profile"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--profile", default="default", help="tiny, default or paper (default: default)")
+    add_profile_argument(parser)
     parser.add_argument("--seed", type=int, default=0, help="generator seed (default: 0)")
-    parser.add_argument("--data-root", default=None, help="data root (default: $TIMID_DATA or ./data)")
+    add_data_root_argument(parser)
     parser.add_argument("--workers", type=int, default=None, help="parallel processes (default: profile's)")
     parser.add_argument("--manifest", default=None,
                         help="rebuild this committed recipe and verify its checksums")
