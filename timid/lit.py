@@ -43,9 +43,9 @@ from timid.losses import TIMIDLoss, mil_pool
 from timid.metrics import VideoScores, evaluate_scores
 from timid.model import TIMID
 from timid.profiles import get_profile
+from timid.specs import get_task
 
 MONITOR = "val/bce"
-TASKS = ("mutex", "ordering")
 
 
 class TIMIDModule(L.LightningModule):
@@ -161,8 +161,7 @@ def train(dataset: str, task: str, *, variant: str | None = None, profile: str =
     Returns the best checkpoint and its test metrics per domain (empty on DDP
     ranks other than 0, which do not evaluate).
     """
-    if task not in TASKS:
-        raise TimidError(f"unknown task {task!r} (choose from: {', '.join(TASKS)})")
+    get_task(task)  # an unknown task: TimidError naming the choices
     chosen = get_profile(profile)
     given = {"variant": variant, "epochs": epochs} | overrides
     config = replace(chosen.train, **{k: v for k, v in given.items() if v is not None})
