@@ -23,6 +23,7 @@ from typing import Any, Callable
 
 from timid.errors import TimidError
 from timid.paths import REPO_ROOT
+from timid import paths
 from timid.profiles import get_profile
 
 NOTEBOOK_DIR = REPO_ROOT / "notebooks"
@@ -179,7 +180,7 @@ def reproduce(profile: str, out: Path | None = None, data_root: Path | None = No
 
     get_profile(profile)  # unknown profile: fail before anything runs
     out = Path(out or REPO_ROOT).resolve()
-    data_root = Path(data_root or os.environ.get("TIMID_DATA", REPO_ROOT / "data")).resolve()
+    data_root = paths.data_root(data_root).resolve()
     runs = plan(only)
     parameters = {"profile": profile, "data_root": str(data_root),
                   "output_dir": str(out / "outputs" / profile), "seed": seed}
