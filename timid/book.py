@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from timid.errors import TimidError
-from timid.paths import REPO_ROOT
 from timid import paths
+from timid.paths import REPO_ROOT
 from timid.profiles import get_profile
 
 NOTEBOOK_DIR = REPO_ROOT / "notebooks"
