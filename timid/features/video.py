@@ -16,12 +16,10 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from timid.errors import TimidError
 from timid.features.segments import SEGMENT_LENGTH, num_segments
+from timid.videoio import VideoError, iter_frames, open_video
 
-
-class VideoError(TimidError):
-    """A video that cannot be read or is too short: the message names the file."""
+__all__ = ["SegmentReader", "VideoError", "sample_indices"]
 
 
 def sample_indices(frames_per_segment: int, length: int = SEGMENT_LENGTH) -> np.ndarray:
@@ -29,26 +27,6 @@ def sample_indices(frames_per_segment: int, length: int = SEGMENT_LENGTH) -> np.
     if not 1 <= frames_per_segment <= length:
         raise ValueError(f"frames_per_segment must be in 1..{length}, got {frames_per_segment}")
     return ((np.arange(frames_per_segment) + 0.5) * length / frames_per_segment).astype(np.int64)
-
-
-def _open(path: Path) -> cv2.VideoCapture:
-    if not path.exists():
-        raise VideoError(f"{path}: video not found")
-    if path.stat().st_size == 0:
-        raise VideoError(f"{path}: empty file")
-    capture = cv2.VideoCapture(str(path))
-    if not capture.isOpened():
-        capture.release()
-        raise VideoError(f"{path}: not a readable video (OpenCV could not open it)")
-    return capture
-
-
-def _frames(capture: cv2.VideoCapture) -> Iterator[np.ndarray]:
-    while True:
-        ok, frame = capture.read()
-        if not ok:
-            return
-        yield frame
 
 
 class SegmentReader:
@@ -77,11 +55,11 @@ class SegmentReader:
         return np.stack(picked)
 
     def __iter__(self) -> Iterator[np.ndarray]:
-        capture = _open(self.path)
+        capture = open_video(self.path)
         window: list[np.ndarray] = []
         self.n_frames = 0
         try:
-            for frame in _frames(capture):
+            for frame in iter_frames(capture):
                 window.append(frame)
                 self.n_frames += 1
                 if len(window) == self.length:

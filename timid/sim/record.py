@@ -18,6 +18,7 @@ import numpy as np
 import pybullet
 
 from timid.io import atomic_path
+from timid.videoio import iter_frames, open_video
 from timid.sim.world import World
 
 SIM_VIEWS = ("top", "side_a", "side_b")
@@ -117,14 +118,9 @@ def write_video(path: str | os.PathLike, frames: list[np.ndarray] | np.ndarray, 
 
 def read_video(path: str | os.PathLike) -> np.ndarray:
     """All frames of a video as RGB (n, h, w, 3) uint8."""
-    capture = cv2.VideoCapture(str(path))
-    if not capture.isOpened():
-        raise ValueError(f"{path}: not a readable video")
-    frames = []
-    while True:
-        ok, frame = capture.read()
-        if not ok:
-            break
-        frames.append(frame[..., ::-1])
-    capture.release()
+    capture = open_video(path)
+    try:
+        frames = [frame[..., ::-1] for frame in iter_frames(capture)]
+    finally:
+        capture.release()
     return np.stack(frames) if frames else np.zeros((0, 0, 0, 3), np.uint8)
