@@ -34,6 +34,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from timid import paths
 from timid.errors import TimidError
+from timid.features.cache import metadata_path
 from timid.features.segments import SEGMENT_LENGTH, num_segments
 from timid.io import read_json
 from timid.manifest import load_manifest
@@ -67,9 +68,10 @@ def check_features(array: np.ndarray, source: str, dim: int | None = None) -> np
     return array.astype(np.float32, copy=False)
 
 
-def feature_metadata(feature_file: Path) -> dict[str, Any]:
-    """The JSON written beside a feature file."""
-    return read_json(Path(feature_file).with_suffix(".json"))
+def cached_metadata(feature_file: Path) -> dict[str, Any]:
+    """The JSON the feature cache wrote beside a feature file; empty when there is none."""
+    meta_file = metadata_path(feature_file)
+    return read_json(meta_file) if meta_file.exists() else {}
 
 
 @dataclass(frozen=True)
@@ -181,9 +183,7 @@ def manifest_videos(dataset: str, task: str, split: str, backbone: str,
     for ep in manifest.select(task=task, split=split, domain=domain):
         for view in ep.views:
             feature_file = paths.feature_path(dataset, backbone, ep.id, view, root)
-            meta_file = feature_file.with_suffix(".json")
-            length = read_json(meta_file).get("segment_length", SEGMENT_LENGTH) \
-                if meta_file.exists() else SEGMENT_LENGTH
+            length = cached_metadata(feature_file).get("segment_length", SEGMENT_LENGTH)
             items.append(ManifestVideo(paths.video_key(ep.id, view), ep.label, ep.domain,
                                        feature_file, paths.labels_path(dataset, ep.id, root),
                                        int(length)))
@@ -211,8 +211,7 @@ def manifest_training_data(dataset: str, task: str, backbone: str, prompt_encode
     if not prompt_file.exists():
         raise FileNotFoundError(f"{prompt_file}: no prompt features; run timid extract first")
     prompts = check_prompts(np.load(prompt_file), str(prompt_file))
-    meta_file = train[0].feature_file.with_suffix(".json")
-    meta = read_json(meta_file) if meta_file.exists() else {"backbone": backbone}
+    meta = {"backbone": backbone} | cached_metadata(train[0].feature_file)
     meta = meta | {"prompt_encoder": prompt_encoder}
     return TrainingData(dataset, task, train, val, tests, prompts, meta)
 
