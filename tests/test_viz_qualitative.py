@@ -9,7 +9,7 @@ import pytest
 import torch
 from PIL import Image
 
-from timid.models.timid.config import TIMIDConfig
+from timid.models.timid.config import TIMIDConfig, variant_config
 from timid.models.timid.lightning_model import TIMIDModule
 from timid.viz.qualitative import gif_html, plot_attention, plot_frames_and_scores, score_cursor_gif, temporal_attention
 
@@ -67,3 +67,13 @@ def test_attention_restores_the_model(module):
     features = np.zeros((1, 5, 8), dtype=np.float32)
     temporal_attention(module, features)
     assert "_attend" not in vars(module.model.temporal)
+
+
+def test_without_the_causal_stream_the_attention_is_the_global_softmax():
+    torch.manual_seed(0)
+    config = variant_config("no_causal", TIMIDConfig(feature_dim=8, text_dim=4, dropout=0.0))
+    module = TIMIDModule(config, task="mutex").eval()
+    features = np.random.default_rng(2).normal(size=(5, 8)).astype(np.float32)
+    _, attention = temporal_attention(module, features)
+    np.testing.assert_allclose(attention.sum(1), 1.0, rtol=1e-5)
+    assert np.triu(attention, 1).sum() > 0.1

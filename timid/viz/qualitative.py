@@ -103,8 +103,9 @@ def temporal_attention(module, features: np.ndarray) -> tuple[np.ndarray, np.nda
 
     The attention is what the temporal block applies: ``sigmoid(alpha)`` times the
     global softmax plus ``1 - sigmoid(alpha)`` times the causal one, averaged over
-    heads, on the first crop. The energies are those the model computes (its own
-    prior included), captured from its ``_attend`` calls.
+    heads, on the first crop (only the global one for a variant without the causal
+    stream). The energies are those the model computes (its own prior included,
+    when it has one), captured from its ``_attend`` calls.
     """
     temporal = module.model.temporal
     if temporal is None:
@@ -124,11 +125,13 @@ def temporal_attention(module, features: np.ndarray) -> tuple[np.ndarray, np.nda
         module(crops, torch.tensor([crops.shape[1]]))
     finally:
         del temporal._attend
-    (global_energy, everything), (causal_energy, causal) = captured
     weights = [torch.softmax(e.masked_fill(~allowed, float("-inf")), dim=-1)
-               for e, allowed in ((global_energy, everything), (causal_energy, causal))]
-    alpha = torch.sigmoid(temporal.alpha)
-    fused = (alpha * weights[0] + (1 - alpha) * weights[1])[0].mean(0)
+               for e, allowed in captured]
+    fused = weights[0]
+    if len(weights) == 2:  # the causal stream, mixed in by sigmoid(alpha)
+        alpha = torch.sigmoid(temporal.alpha)
+        fused = alpha * weights[0] + (1 - alpha) * weights[1]
+    fused = fused[0].mean(0)
     prior = temporal.prior(crops.shape[1], crops.device)
     return prior.cpu().numpy(), fused.cpu().numpy()
 

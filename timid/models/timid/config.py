@@ -17,6 +17,11 @@ code does where it differs from the text (the ``release`` variants set them all)
   convolution layer;
 * ``head_kernel`` 9: the temporal-only classifier is a causal ``Conv1d`` over the last
   9 steps instead of a per-step linear layer.
+
+Two switches serve the book's ablations (chapter 05), not the release: ``prior`` off
+drops the distance prior from the attention energies (``E = QK^T / sqrt(d_k)``), and
+``causal`` off keeps only the global attention stream (no causal stream, no ``alpha``
+mix).
 """
 
 from __future__ import annotations
@@ -43,6 +48,8 @@ class TIMIDConfig:
     cross_dim: int | None = None  # None: hidden_dim
     context_norm: bool = False
     prior_sign: int = 1
+    prior: bool = True  # the distance prior G in the temporal attention energies
+    causal: bool = True  # the causal (lower-triangular) attention stream beside the global one
     joint_norm: bool = False
     extra_dropout: bool = True
     init: str = "default"
@@ -67,8 +74,8 @@ class TIMIDConfig:
 RELEASE = dict(cross_dim=512, context_norm=True, prior_sign=-1, joint_norm=True,
                extra_dropout=False, init="xavier", head_kernel=9)
 
-#: Variant name -> the config fields it sets (the paper's model, its two ablations, and each
-#: of them as in the authors' release).
+#: Variant name -> the config fields it sets (the paper's model, its two ablations, each of
+#: them as in the authors' release, and the book's two switches of the temporal block).
 VARIANTS_CONFIG: dict[str, dict] = {
     "full": {},
     "semantic_only": {"blocks": "semantic_only"},
@@ -76,6 +83,8 @@ VARIANTS_CONFIG: dict[str, dict] = {
     "release": RELEASE,
     "release_semantic_only": RELEASE | {"blocks": "semantic_only"},
     "release_temporal_only": RELEASE | {"blocks": "temporal_only"},
+    "no_prior": {"prior": False},
+    "no_causal": {"causal": False},
 }
 VARIANTS = tuple(VARIANTS_CONFIG)
 

@@ -86,9 +86,10 @@ class TemporalContext(nn.Module):
         self.heads, self.head_dim = config.heads, hidden // config.heads
         self.qkv = nn.Linear(dim, 3 * hidden)
         self.merge = nn.Linear(hidden, dim)
-        self.gamma = nn.Parameter(torch.tensor(float(config.gamma)))
-        self.beta = nn.Parameter(torch.tensor(float(config.beta)))
-        self.alpha = nn.Parameter(torch.tensor(0.0))
+        # a switched-off prior or causal stream has no parameters (nothing would train them)
+        self.gamma = nn.Parameter(torch.tensor(float(config.gamma))) if config.prior else None
+        self.beta = nn.Parameter(torch.tensor(float(config.beta))) if config.prior else None
+        self.alpha = nn.Parameter(torch.tensor(0.0)) if config.causal else None
         self.norm = None if config.joint_norm else nn.LayerNorm(dim)
         self.dropout = optional_dropout(config.dropout, config.extra_dropout)
         self.project = nn.Sequential(
@@ -107,13 +108,15 @@ class TemporalContext(nn.Module):
         x = x + sinusoidal_encoding(steps, dim, x.device, x.dtype)
         q, k, v = (t.view(batch, steps, self.heads, self.head_dim).transpose(1, 2)
                    for t in self.qkv(x).chunk(3, dim=-1))
-        energy = q @ k.transpose(-1, -2) / math.sqrt(self.head_dim) + self.prior(steps, x.device)
+        energy = q @ k.transpose(-1, -2) / math.sqrt(self.head_dim)
+        if self.config.prior:
+            energy = energy + self.prior(steps, x.device)
         keys = mask[:, None, None, :]
-        causal = torch.ones(steps, steps, dtype=torch.bool, device=x.device).tril()
-        global_ctx = self._attend(energy, keys, v)
-        local_ctx = self._attend(energy, keys & causal, v)
-        weight = torch.sigmoid(self.alpha)
-        context = weight * global_ctx + (1 - weight) * local_ctx
+        context = self._attend(energy, keys, v)
+        if self.config.causal:
+            causal = torch.ones(steps, steps, dtype=torch.bool, device=x.device).tril()
+            weight = torch.sigmoid(self.alpha)
+            context = weight * context + (1 - weight) * self._attend(energy, keys & causal, v)
         context = context.transpose(1, 2).reshape(batch, steps, -1)
         if self.config.context_norm:
             context = power_l2_normalise(context)
