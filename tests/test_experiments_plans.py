@@ -27,6 +27,13 @@ def test_tiny_runs_one_seed_and_the_ablations_on_its_ablation_tasks():
     ablation = plans.ablation("tiny")
     assert {c.task for c in ablation} == set(get_profile("tiny").experiments.ablation_tasks)
     assert [c.variant for c in ablation if c.seed == 0][0] == "full"
+    assert {"no_prior", "no_causal"} <= {c.variant for c in ablation}
+
+
+def test_an_ablation_the_registry_lacks_is_an_error(monkeypatch):
+    monkeypatch.setattr(plans, "ABLATIONS", ("full", "no_such_switch"))
+    with pytest.raises(ValueError, match="no_such_switch"):
+        plans.ablation("tiny")
     assert {c.dataset for c in plans.shuffled("tiny")} == {"tiny-shuffled"}
 
 

@@ -30,10 +30,9 @@ def make(variant="full", heads=1):
         for name, param in model.named_parameters():
             if name.endswith(("bias", "norm.weight")):  # xavier init zeroes the biases: not here
                 param.copy_(torch.randn_like(param) * 0.5 + (1.0 if name.endswith("norm.weight") else 0))
-        if model.temporal is not None:
-            model.temporal.gamma.fill_(0.3)
-            model.temporal.beta.fill_(-0.4)
-            model.temporal.alpha.fill_(0.7)
+        for name, value in (("gamma", 0.3), ("beta", -0.4), ("alpha", 0.7)):
+            if model.temporal is not None and getattr(model.temporal, name) is not None:
+                getattr(model.temporal, name).fill_(value)  # a switched-off term has none
     return model
 
 
@@ -81,21 +80,30 @@ def joint_norm(z):
     return (z - z.mean()) / np.sqrt(z.var() + 1e-5)
 
 
-def temporal_context(w, x, heads, release):
+def distance_prior(w, steps, release):
+    """G_ij = exp(-|gamma (i - j)^2 + beta|) (the release's has - beta)."""
+    gamma, beta = float(w["temporal.gamma"]), float(w["temporal.beta"])
+    i = np.arange(steps)
+    sign = -1 if release else 1
+    return np.exp(-np.abs(gamma * (i[:, None] - i[None, :]) ** 2 + sign * beta))
+
+
+def temporal_context(w, x, heads, release, prior=True, causal=True):
+    """The temporal block; ``prior`` off: E = QK^T / sqrt(d_k); ``causal`` off: the global stream only."""
     steps = len(x)
     x = x + positional_encoding(steps, D)  # X + PE
     q, k, v = np.split(linear(w, "temporal.qkv", x), 3, axis=-1)
-    gamma, beta, alpha = (float(w[f"temporal.{n}"]) for n in ("gamma", "beta", "alpha"))
-    i = np.arange(steps)
-    sign = -1 if release else 1  # the release's prior has - beta
-    prior = np.exp(-np.abs(gamma * (i[:, None] - i[None, :]) ** 2 + sign * beta))  # G_ij
-    causal = np.tril(np.ones((steps, steps), dtype=bool))  # D: no attention to future frames
+    g = distance_prior(w, steps, release) if prior else 0.0
+    lower = np.tril(np.ones((steps, steps), dtype=bool))  # D: no attention to future frames
     fused = []
     for h in np.split(np.arange(HIDDEN), heads):
-        energy = q[:, h] @ k[:, h].T / math.sqrt(len(h)) + prior  # E = QK^T / sqrt(d_k) + G
+        energy = q[:, h] @ k[:, h].T / math.sqrt(len(h)) + g  # E = QK^T / sqrt(d_k) + G
         global_ctx = softmax(energy) @ v[:, h]
-        local_ctx = softmax(np.where(causal, energy, -np.inf)) @ v[:, h]
-        weight = 1 / (1 + math.exp(-alpha))
+        if not causal:
+            fused.append(global_ctx)
+            continue
+        local_ctx = softmax(np.where(lower, energy, -np.inf)) @ v[:, h]
+        weight = 1 / (1 + math.exp(-float(w["temporal.alpha"])))
         fused.append(weight * global_ctx + (1 - weight) * local_ctx)
     context = np.concatenate(fused, -1)
     if release:
@@ -112,7 +120,8 @@ def reference_logits(model, features, prompts, variant="full", heads=1):
     if variant.endswith("semantic_only"):
         z = linear(w, "linear_time", features)  # no temporal block, no positional encoding
     else:
-        z = temporal_context(w, features, heads, release)
+        z = temporal_context(w, features, heads, release, prior=variant != "no_prior",
+                             causal=variant != "no_causal")
     if variant.endswith("temporal_only"):
         if not release:
             return linear(w, "classifier", z)[:, 0]
@@ -152,13 +161,16 @@ def test_two_heads_split_the_hidden_size():
 
 
 def test_each_term_of_the_equations_matters_on_this_input():
-    """The reference separates the candidates: dropping a term moves the logits well beyond tolerance."""
+    """The reference separates the candidates: dropping a term moves the logits well beyond the
+    comparisons' tolerance (atol 1e-5 + rtol 1e-4 of logits below 1: at most 1.1e-4)."""
     model = make()
     features, prompts = three_steps()
     want = reference_logits(model, features, prompts)
     no_pe = reference_logits(model, features - positional_encoding(3, D), prompts)
     assert np.abs(want - no_pe).max() > 1e-2
     assert RELEASE["prior_sign"] == -1 and RELEASE["context_norm"] and RELEASE["joint_norm"]
+    for switched_off in ("no_prior", "no_causal"):  # the full model's weights without that term
+        assert np.abs(want - reference_logits(model, features, prompts, switched_off)).max() > 1e-3
     with torch.no_grad():
         model.temporal.alpha.fill_(-0.7)
     assert np.abs(want - reference_logits(model, features, prompts)).max() > 1e-2

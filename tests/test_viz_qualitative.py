@@ -69,11 +69,20 @@ def test_attention_restores_the_model(module):
     assert "_attend" not in vars(module.model.temporal)
 
 
-def test_without_the_causal_stream_the_attention_is_the_global_softmax():
+def variant_attention(variant, steps):
     torch.manual_seed(0)
-    config = variant_config("no_causal", TIMIDConfig(feature_dim=8, text_dim=4, dropout=0.0))
+    config = variant_config(variant, TIMIDConfig(feature_dim=8, text_dim=4, dropout=0.0))
     module = TIMIDModule(config, task="mutex").eval()
-    features = np.random.default_rng(2).normal(size=(5, 8)).astype(np.float32)
-    _, attention = temporal_attention(module, features)
+    return temporal_attention(module, np.random.default_rng(2).normal(size=(steps, 8)).astype(np.float32))
+
+
+def test_without_the_causal_stream_the_attention_is_the_global_softmax():
+    _, attention = variant_attention("no_causal", 5)
     np.testing.assert_allclose(attention.sum(1), 1.0, rtol=1e-5)
     assert np.triu(attention, 1).sum() > 0.1
+
+
+def test_without_the_distance_prior_the_prior_picture_is_zero():
+    prior, attention = variant_attention("no_prior", 4)
+    assert prior.shape == (4, 4) and not prior.any()
+    np.testing.assert_allclose(attention.sum(1), 1.0, rtol=1e-5)

@@ -16,7 +16,7 @@ from timid.experiments.grid import Cell, grid
 from timid.experiments.shuffle import SUFFIX
 from timid.profiles import get_profile
 
-#: TIMID's variants in chapter 05, in display order (those not registered are left out).
+#: TIMID's variants in chapter 05, in display order (each a registered variant).
 ABLATIONS = ("full", "semantic_only", "temporal_only", "release", "no_prior", "no_causal")
 
 
@@ -67,10 +67,11 @@ def ablation_tasks(profile: str) -> tuple[str, ...]:
 
 
 def ablation(profile: str) -> list[Cell]:
-    """Chapter 05: TIMID's variants of :data:`ABLATIONS` that are registered."""
-    known = registered()["timid"]
-    variants = [("timid", v) for v in ABLATIONS if v in known]
-    return grid([profile], variants, ablation_tasks(profile), seeds(profile))
+    """Chapter 05: TIMID's variants of :data:`ABLATIONS`; one the registry lacks is an error."""
+    unknown = [v for v in ABLATIONS if v not in registered()["timid"]]
+    if unknown:
+        raise ValueError(f"ABLATIONS names variants TIMID does not register: {', '.join(unknown)}")
+    return grid([profile], [("timid", v) for v in ABLATIONS], ablation_tasks(profile), seeds(profile))
 
 
 def shuffled(profile: str) -> list[Cell]:

@@ -98,7 +98,10 @@ class TemporalContext(nn.Module):
         )
 
     def prior(self, steps: int, device) -> torch.Tensor:
-        """``G_ij = exp(-|gamma (i-j)^2 + s beta|)``, shape ``(T, T)``; ``s`` is ``prior_sign``."""
+        """``G_ij = exp(-|gamma (i-j)^2 + s beta|)``, shape ``(T, T)``; ``s`` is ``prior_sign``
+        (zeros when the prior is switched off)."""
+        if not self.config.prior:
+            return torch.zeros(steps, steps, device=device)
         idx = torch.arange(steps, device=device, dtype=torch.float32)
         distance = (idx[:, None] - idx[None, :]) ** 2
         return torch.exp(-torch.abs(self.gamma * distance + self.config.prior_sign * self.beta))
@@ -108,9 +111,7 @@ class TemporalContext(nn.Module):
         x = x + sinusoidal_encoding(steps, dim, x.device, x.dtype)
         q, k, v = (t.view(batch, steps, self.heads, self.head_dim).transpose(1, 2)
                    for t in self.qkv(x).chunk(3, dim=-1))
-        energy = q @ k.transpose(-1, -2) / math.sqrt(self.head_dim)
-        if self.config.prior:
-            energy = energy + self.prior(steps, x.device)
+        energy = q @ k.transpose(-1, -2) / math.sqrt(self.head_dim) + self.prior(steps, x.device)
         keys = mask[:, None, None, :]
         context = self._attend(energy, keys, v)
         if self.config.causal:
