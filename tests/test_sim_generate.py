@@ -1,6 +1,7 @@
 """`generate_dataset` and `timid generate`: layout on disk, determinism, resume, recipes, bad input."""
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -19,6 +20,7 @@ from timid.io import read_json
 from timid.manifest import SPLITS, load_manifest, verify_checksums
 from timid.profiles import get_profile
 from timid.sim import generate as gen
+from timid.sim.episodes import plan_jobs
 from timid.sim.plans import MIN_MISTAKE_SECONDS
 from timid.sim.recipes import rebuild, write_recipe
 from timid.sim.record import read_video, write_video
@@ -294,8 +296,27 @@ def test_committed_recipes_exist_for_every_profile():
         assert data["config"]["dataset"] == json.loads(json.dumps(
             __import__("dataclasses").asdict(get_profile(name).dataset)))
         assert data["code_version"] == gen.code_version(), f"{name}.json was made by other generator code"
-        # tiny is committed with its checksums; default and paper as recipes only (not built here)
-        assert bool(data["files"]) == (name == "tiny")
+        # tiny and default are committed with their checksums (built here); paper as a recipe only
+        assert bool(data["files"]) == (name != "paper")
+
+
+def test_default_recipe_lists_every_planned_episode_and_file():
+    """The committed default checksums cover exactly what its config plans (every episode,
+    its labels, trace and one video per view), with the episode facts the planner gives."""
+    data = json.loads((paths.REPO_ROOT / "data_manifests" / "default.json").read_text())
+    config = get_profile("default").dataset
+    jobs = plan_jobs(config, data["seed"])
+    episodes = {e["id"]: e for e in data["episodes"]}
+    assert list(episodes) == [job.id for job in jobs]
+    for job in jobs:
+        facts = episodes[job.id]
+        assert (facts["task"], facts["label"], facts["split"], facts["domain"], facts["seed"]) == (
+            job.task, job.label, job.split, job.domain, job.seed)
+    expected = {f"labels/{e}.npy" for e in episodes} | {f"traces/{e}.json" for e in episodes} | {
+        f"videos/{e}__{view}.mp4" for e, facts in episodes.items() for view in facts["views"]}
+    assert set(data["files"]) == expected
+    assert len([f for f in expected if f.startswith("videos/")]) == 476
+    assert all(re.fullmatch(r"[0-9a-f]{64}", digest) for digest in data["files"].values())
 
 
 def test_cli_generate_takes_force():
