@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from timid import paths
+from timid import paths, tasksets
 from timid.checks import load_labels
 from timid.errors import TimidError
 from timid.features.cache import check_features, check_prompts, load_prompt_features, read_features, read_metadata
@@ -44,6 +44,7 @@ from timid.manifest import DOMAINS, load_manifest
 from timid.release import REAL_DOMAIN
 
 RELEASE_PREFIX = "release:"
+TASK_SEPARATOR = "/"  # test sets of a several-task run: "<domain>/<task>"
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,7 @@ class ManifestVideo:
     segment_length: int = SEGMENT_LENGTH
     video_path: Path | None = None
     n_frames: int | None = None  # the manifest's; the frame labels must have as many
+    task: str = ""  # the task whose rule the label is about (its prompts are the model's)
 
     def load_features(self) -> np.ndarray:
         features = read_features(self.feature_file)
@@ -81,6 +83,7 @@ class ReleaseItem:
     domain: str = "sim"
     segment_length: int = SEGMENT_LENGTH
     video_path: Path | None = None  # the release ships features only
+    task: str = ""
 
     @property
     def key(self) -> str:
@@ -109,12 +112,13 @@ class LoadedVideo:
     video_path: Path | None = None
     domain: str = ""
     segment_length: int = SEGMENT_LENGTH
+    task: str = ""
 
     @classmethod
     def of(cls, item) -> LoadedVideo:
         """``item`` with its features and frame labels read once."""
         return cls(item.key, item.label, item.load_features(), item.load_frame_labels(),
-                   item.video_path, item.domain, item.segment_length)
+                   item.video_path, item.domain, item.segment_length, item_task(item))
 
     def load_features(self) -> np.ndarray:
         if self.features is None:
@@ -127,7 +131,13 @@ class LoadedVideo:
 
 @dataclass
 class TrainingData:
-    """Everything training needs: items per split, prompts and feature metadata."""
+    """Everything training needs: items per split, prompts and feature metadata.
+
+    ``task`` is a task key (:mod:`timid.tasksets`). A one-task run has its ``prompts``;
+    a run over several tasks has ``task_prompts`` too, the ``(2, D_text)`` prompts of every
+    task it trains or is tested on, each item naming its ``task``, and its test sets
+    are named ``<domain>/<task>`` (:func:`test_set_name`).
+    """
 
     dataset: str
     task: str
@@ -136,6 +146,7 @@ class TrainingData:
     tests: dict[str, list]
     prompts: np.ndarray  # (2, D_text)
     feature_meta: dict[str, Any] = field(default_factory=dict)
+    task_prompts: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def feature_dim(self) -> int:
@@ -176,8 +187,27 @@ def manifest_videos(dataset: str, task: str, split: str, backbone: str,
             items.append(ManifestVideo(paths.video_key(ep.id, view), ep.label, ep.domain,
                                        feature_file, paths.labels_path(dataset, ep.id, root),
                                        int(length), paths.video_path(dataset, ep.id, view, root),
-                                       ep.n_frames))
+                                       ep.n_frames, task))
     return items
+
+
+def test_set_name(domain: str, task: str | None) -> str:
+    """``sim`` for a one-task run's test set, ``sim/mutex`` for one task of a several-task run."""
+    return domain if task is None else f"{domain}{TASK_SEPARATOR}{task}"
+
+
+def manifest_tests(dataset: str, tasks: tuple[str, ...], backbone: str, by_task: bool,
+                   root: str | os.PathLike | None = None,
+                   domains: tuple[str, ...] = DOMAINS) -> dict[str, list]:
+    """The non-empty test sets of ``tasks`` per domain, named by :func:`test_set_name`
+    (by domain and task when ``by_task``, else by domain with the tasks' videos together)."""
+    tests: dict[str, list] = {}
+    for domain in domains:
+        for task in tasks:
+            name = test_set_name(domain, task if by_task else None)
+            tests.setdefault(name, []).extend(
+                manifest_videos(dataset, task, "test", backbone, root, domain))
+    return {name: items for name, items in tests.items() if items}
 
 
 def _require(items: list, what: str) -> list:
@@ -194,9 +224,7 @@ def manifest_training_data(dataset: str, task: str, backbone: str, prompt_encode
                      f"{where}: the train split")
     val = _require(manifest_videos(dataset, task, "val", backbone, root, "sim"),
                    f"{where}: the val split")
-    tests = {domain: manifest_videos(dataset, task, "test", backbone, root, domain)
-             for domain in DOMAINS}
-    tests = {name: items for name, items in tests.items() if items}
+    tests = manifest_tests(dataset, (task,), backbone, False, root)
     prompts = load_prompt_features(dataset, prompt_encoder, task, root)
     meta = {"backbone": backbone} | read_metadata(train[0].feature_file)
     meta = meta | {"prompt_encoder": prompt_encoder}
@@ -229,15 +257,45 @@ def release_training_data(benchmark: str, root: str | os.PathLike, val_fraction:
                         [ReleaseItem(v) for v in val], tests, prompts, meta)
 
 
+def several_tasks_training_data(dataset: str, selection: tasksets.TaskSelection, backbone: str, prompt_encoder: str,
+                                root: str | os.PathLike | None = None) -> TrainingData:
+    """One run over several tasks (:class:`timid.tasksets.TaskSelection`): the train and val
+    videos of its training tasks together, test sets per domain and tested task."""
+    per_task = [manifest_training_data(dataset, task, backbone, prompt_encoder, root)
+                for task in selection.train]
+    train = [item for data in per_task for item in data.train]
+    val = [item for data in per_task for item in data.val]
+    tests = manifest_tests(dataset, selection.test, backbone, True, root)
+    if not tests:
+        raise TimidError(f"dataset {dataset!r}: the test split of {', '.join(selection.test)} "
+                         "is empty: no videos to use")
+    task_prompts = {task: load_prompt_features(dataset, prompt_encoder, task, root)
+                    for task in selection.tasks}
+    return TrainingData(dataset, selection.key, train, val, tests, per_task[0].prompts,
+                        per_task[0].feature_meta, task_prompts)
+
+
 def load_training_data(dataset: str, task: str, backbone: str, prompt_encoder: str,
                        root: str | os.PathLike | None = None, seed: int = 0) -> TrainingData:
-    """Either source: ``release:<benchmark>`` or a generated dataset's name."""
+    """Either source: ``release:<benchmark>`` or a generated dataset's name; ``task`` is a
+    task key (:mod:`timid.tasksets`: one task, several, or one held out)."""
+    selection = tasksets.parse(task)
+    if selection.single is None:
+        if dataset.startswith(RELEASE_PREFIX):
+            raise TimidError(f"the release {dataset!r} holds one task: train it with --task "
+                             f"{dataset[len(RELEASE_PREFIX):]}, not {task!r}")
+        return several_tasks_training_data(dataset, selection, backbone, prompt_encoder, root)
     if dataset.startswith(RELEASE_PREFIX):
         benchmark = dataset[len(RELEASE_PREFIX):]
         if benchmark != task:
             raise TimidError(f"release benchmark {benchmark!r} does not match task {task!r}")
         return release_training_data(benchmark, paths.data_root(root), seed=seed)
     return manifest_training_data(dataset, task, backbone, prompt_encoder, root)
+
+
+def item_task(item) -> str:
+    """The task a video item is labelled for (``""`` for items that do not say)."""
+    return getattr(item, "task", "")
 
 
 def uniform_bins(features: np.ndarray, bins: int | None) -> np.ndarray:
@@ -269,7 +327,7 @@ class FeatureDataset(Dataset):
             crop = int(torch.randint(features.shape[0], ()).item())
             features = uniform_bins(features[crop], self.max_seqlen)
         return {"features": torch.from_numpy(np.ascontiguousarray(features)),
-                "label": item.label, "key": item.key}
+                "label": item.label, "key": item.key, "task": item_task(item)}
 
 
 def collate_padded(batch: list[dict[str, Any]]) -> dict[str, Any]:
@@ -278,7 +336,7 @@ def collate_padded(batch: list[dict[str, Any]]) -> dict[str, Any]:
     features = torch.nn.utils.rnn.pad_sequence([b["features"] for b in batch], batch_first=True)
     return {"features": features, "lengths": lengths,
             "labels": torch.tensor([b["label"] for b in batch]),
-            "keys": [b["key"] for b in batch]}
+            "keys": [b["key"] for b in batch], "tasks": [b["task"] for b in batch]}
 
 
 def collate_video(batch: list[dict[str, Any]]) -> dict[str, Any]:
@@ -286,13 +344,14 @@ def collate_video(batch: list[dict[str, Any]]) -> dict[str, Any]:
     (video,) = batch
     crops, steps, _ = video["features"].shape
     return {"features": video["features"], "lengths": torch.full((crops,), steps),
-            "labels": torch.tensor([video["label"]]), "keys": [video["key"]]}
+            "labels": torch.tensor([video["label"]]), "keys": [video["key"]],
+            "tasks": [video["task"]]}
 
 
 def collate_items(batch: list) -> dict[str, Any]:
     """A batch of video items as they are (for models that read frames themselves)."""
     return {"items": list(batch), "labels": torch.tensor([item.label for item in batch]),
-            "keys": [item.key for item in batch]}
+            "keys": [item.key for item in batch], "tasks": [item_task(item) for item in batch]}
 
 
 class VideoDataModule(L.LightningDataModule):

@@ -27,15 +27,16 @@ import lightning as L
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
 
-from timid import paths
+from timid import paths, tasksets
 from timid.checkpointing import AtomicCheckpointIO, ExactResume, describe_load_error, replacing
 from timid.data import (
     RELEASE_PREFIX,
+    TASK_SEPARATOR,
     LoadedVideo,
     TrainingData,
     VideoDataModule,
     load_training_data,
-    manifest_videos,
+    manifest_tests,
     release_training_data,
 )
 from timid.devices import check_accelerator
@@ -48,7 +49,6 @@ from timid.models.base import CHECKPOINT_KEY, MistakeModel
 from timid.predict import DEFAULT_THRESHOLD, Prediction, mistake_intervals, video_fps
 from timid.profiles import get_profile
 from timid.release import TEST_DOMAINS
-from timid.specs import get_task
 
 
 @dataclass
@@ -124,6 +124,10 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
           **overrides: Any) -> TrainResult:
     """Train a registered model on one task, keep its validation checkpoint and test it.
 
+    ``task`` is a task key (:mod:`timid.tasksets`): one task, ``all`` (one model for every
+    task, each video with its own prompts), or a held-out task (``all-but-ordering``:
+    trained on the others, tested on it only); several tasks need a model that declares
+    :attr:`~timid.models.base.MistakeModel.multi_task`.
     Settings come from the model's section of the profile (``epochs`` and
     ``overrides`` replace its fields); features from the profile's ``features``
     section unless ``backbone``/``prompt_encoder`` are given. With ``resume`` the
@@ -136,7 +140,7 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
     domain (empty on DDP ranks other than 0, which do not evaluate, and with
     ``test=False``, which never reads the test split).
     """
-    get_task(task)  # an unknown task: TimidError naming the choices
+    selection = tasksets.parse(task)  # an unknown task: TimidError naming the choices
     spec = get_spec(model)
     variant = variant or spec.variants[0]
     if variant not in spec.variants:
@@ -144,6 +148,9 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
                          f"(choose from: {', '.join(spec.variants)})")
     accelerator = check_accelerator(accelerator)
     cls = get_model(model)
+    if selection.single is None and not cls.multi_task:
+        raise TimidError(f"model {model!r} learns one task at a time (it takes no per-video "
+                         f"prompts): train it with one --task, not {task!r}")
     settings = model_settings(cls, profile, {"epochs": epochs} | overrides)
     features = get_profile(profile).features
     out_dir = Path(out) if out else default_out_dir(dataset, task, model, variant, seed)
@@ -225,9 +232,17 @@ def load(ckpt: str | os.PathLike, model: str | None = None,
     except Exception as err:
         raise TimidError(f"{path}: not a readable {name} checkpoint "
                          f"({describe_load_error(err)})") from None
-    if task is not None and module.task != task:
+    if task is not None and module.task != task and task not in _scored_tasks(module.task):
         raise TimidError(f"{path}: checkpoint trained for task {module.task!r}, not {task!r}")
     return module.eval()
+
+
+def _scored_tasks(key: str) -> tuple[str, ...]:
+    """The tasks a checkpoint of task key ``key`` has prompts for (none if not a key)."""
+    try:
+        return tasksets.parse(key).tasks
+    except TimidError:
+        return ()
 
 
 def score_items(module: MistakeModel, items: list) -> tuple[list[VideoScores], float]:
@@ -250,18 +265,32 @@ def score_items(module: MistakeModel, items: list) -> tuple[list[VideoScores], f
 
 def evaluate_tests(module: MistakeModel, tests: dict[str, list]
                    ) -> tuple[dict[str, dict[str, float]], dict[str, list[VideoScores]]]:
-    """Metrics (with ``inference_seconds``) and scored videos of each test set."""
+    """Metrics (with ``inference_seconds``) and scored videos of each test set.
+
+    Test sets of several tasks (``<domain>/<task>``) also give the metrics of each domain
+    over all its tasks' videos together, named by the domain (overall), when it has
+    more than one task.
+    """
     metrics, scored = {}, {}
+    pooled: dict[str, list[str]] = {}
     for name, items in tests.items():
         scores, seconds = score_items(module, items)
         metrics[name] = evaluate_scores(scores) | {"inference_seconds": seconds}
         scored[name] = scores
+        domain, separator, _ = name.partition(TASK_SEPARATOR)
+        if separator:
+            pooled.setdefault(domain, []).append(name)
+    for domain, names in pooled.items():
+        if len(names) > 1:
+            videos = [video for name in names for video in scored[name]]
+            seconds = sum(metrics[name]["inference_seconds"] for name in names)
+            metrics[domain] = evaluate_scores(videos) | {"inference_seconds": seconds}
     return metrics, scored
 
 
 def domain_test_sets(module: MistakeModel, dataset: str, domain: str | None = None,
                      data_root: str | os.PathLike | None = None) -> dict[str, list]:
-    """The test items of ``dataset`` for the checkpoint's task, per domain."""
+    """The test items of ``dataset`` for the checkpoint's task(s), per domain (and task)."""
     task, meta = module.task, module.feature_meta
     if domain is not None and domain not in TEST_DOMAINS:
         raise TimidError(f"unknown domain {domain!r} (choose from: {', '.join(TEST_DOMAINS)})")
@@ -271,11 +300,12 @@ def domain_test_sets(module: MistakeModel, dataset: str, domain: str | None = No
         backbone = meta.get("backbone")
         if not backbone:
             raise TimidError("the checkpoint does not name its feature backbone")
-        domains = [domain] if domain else list(MANIFEST_DOMAINS)
-        tests = {d: manifest_videos(dataset, task, "test", backbone, data_root, d) for d in domains}
+        selection = tasksets.parse(task)
+        tests = manifest_tests(dataset, selection.test, backbone, selection.single is None,
+                               data_root, (domain,) if domain else MANIFEST_DOMAINS)
     if domain:
-        tests = {name: items for name, items in tests.items() if name == domain}
-    tests = {name: items for name, items in tests.items() if items}
+        tests = {name: items for name, items in tests.items()
+                 if name.partition(TASK_SEPARATOR)[0] == domain}
     if not tests:
         raise TimidError(f"dataset {dataset!r}: the test split of task {task!r}"
                          f"{f' in domain {domain!r}' if domain else ''} is empty")
@@ -321,7 +351,7 @@ def predict(video: str | os.PathLike, ckpt: str | os.PathLike, task: str | None 
         n_frames = sum(1 for _ in iter_frames(capture))
         capture.release()
         features = None
-    item = LoadedVideo(video.stem, -1, features, None, video, "", length)
+    item = LoadedVideo(video.stem, -1, features, None, video, "", length, task or "")
     probabilities = module.score_video(item)
     frames = segments_to_frames(probabilities, n_frames, length)
     fps = video_fps(video, meta.get("fps", 16))

@@ -1,4 +1,4 @@
-"""`timid train`: train a registered model for one mistake type.
+"""`timid train`: train a registered model for one mistake type, or one model for several.
 
 Keeps the checkpoint the model chooses on validation (``best.ckpt``) and the
 last one (``last.ckpt``) under ``<out>/checkpoints``, CSV logs under
@@ -6,6 +6,12 @@ last one (``last.ckpt``) under ``<out>/checkpoints``, CSV logs under
 defaults to ``runs/<dataset>/<task>/<model>/<variant>/seed<k>``. Settings
 default to the profile. ``--dataset release:<benchmark>`` trains on the authors'
 released features.
+
+``--task all`` trains one prompt-conditioned model on every task's videos together,
+each video read with its own task's prompts, and tests it per task and overall
+(``--task mutex+ordering`` names the tasks). ``--hold-out TASK`` leaves that task out
+of training and tests on it alone, given only its prompts (leave-one-task-out:
+``--task all --hold-out ordering`` runs as ``runs/<dataset>/all-but-ordering/...``).
 """
 
 from __future__ import annotations
@@ -17,17 +23,21 @@ from timid.commands import (
     add_device_arguments,
     add_model_argument,
     add_profile_argument,
-    add_task_argument,
     positive_int,
 )
+from timid.specs import TASKS
 
-HELP = "train a model for one mistake type"
+HELP = "train a model for one mistake type (or one model for several)"
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--dataset", default=None,
                         help="dataset name (default: the profile's) or release:<benchmark>")
-    add_task_argument(parser)
+    parser.add_argument("--task", required=True, metavar="TASK",
+                        help=f"what it trains on: a task ({', '.join(TASKS)}), several joined "
+                             "by + or a comma, or all")
+    parser.add_argument("--hold-out", default=None, choices=tuple(TASKS), metavar="TASK",
+                        help="leave this task of --task out of training and test on it alone")
     add_model_argument(parser, variants=True)
     add_profile_argument(parser)
     parser.add_argument("--out", default=None, metavar="DIR",
@@ -49,12 +59,14 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from timid import tasksets
     from timid.engine import train
     from timid.io import check_writable_dir
 
+    task = tasksets.select(args.task, args.hold_out).key
     if args.out:
         check_writable_dir(args.out)  # before the work, not after
-    result = train(args.dataset or args.profile, args.task, model=args.model,
+    result = train(args.dataset or args.profile, task, model=args.model,
                    variant=args.variant, profile=args.profile, out=args.out,
                    accelerator=args.accelerator, devices=args.devices, strategy=args.strategy,
                    resume=args.resume, force=args.force, data_root=args.data_root, backbone=args.backbone,

@@ -9,6 +9,9 @@ instead of the engine knowing it:
   ``"zero_shot"`` (no training: the engine skips ``fit`` and saves it as built);
   a model whose variants learn differently answers per variant in
   :meth:`variant_learning_type`;
+* ``multi_task``: whether it can learn several tasks at once (``timid train --task all``):
+  it reads each video's task (``batch["tasks"]``, ``item.task``) and scores it with
+  that task's prompts;
 * ``inputs``: ``"features"`` (the feature cache; the engine's loaders give padded
   ``features``/``lengths``/``labels`` batches) or ``"frames"`` (the loaders give the
   video items themselves, which carry ``video_path``);
@@ -54,6 +57,7 @@ class MistakeModel(L.LightningModule):
     name: ClassVar[str] = ""
     learning_type: ClassVar[str] = "weak"
     inputs: ClassVar[str] = "features"
+    multi_task: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)

@@ -7,6 +7,10 @@ averaged, :func:`fuse_crops`), logs the MIL BCE of those probabilities as
 is the one with the lowest ``val/bce`` (``select="best"``) or the last epoch
 (``select="last"``), never chosen on test. Input features are standardised per
 dimension with training-split statistics (:func:`timid.data.feature_statistics`).
+
+One model for several tasks (``multi_task``): the checkpoint holds the prompts of
+every task it was trained or is tested on (``prompt_tasks``, buffer
+``task_prompts`` ``(K, 2, D_text)``) and each video is read with its own task's pair.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from torch.nn import functional as F
 from torchmetrics.classification import BinaryAUROC
 
 from timid.data import TrainingData, feature_statistics
+from timid.errors import TimidError
 from timid.models.base import MistakeModel
 from timid.models.timid.config import TIMIDConfig, variant_config
 from timid.models.timid.loss import TIMIDLoss, mil_pool
@@ -60,20 +65,32 @@ class TIMIDModule(MistakeModel):
     name = "timid"
     learning_type = "weak"
     inputs = "features"
+    multi_task = True
 
     def __init__(self, config: TIMIDConfig | dict, recipe: Recipe | dict | None = None,
                  task: str = "", dataset: str = "", variant: str = "full",
                  feature_meta: dict[str, Any] | None = None, prompt_encoder: str = "",
                  prompts: np.ndarray | None = None,
-                 feature_stats: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+                 feature_stats: tuple[np.ndarray, np.ndarray] | None = None,
+                 prompt_tasks: tuple[str, ...] = (), task_prompts: np.ndarray | None = None) -> None:
         super().__init__()
         config, recipe = asdict(_as(TIMIDConfig, config)), asdict(_as(Recipe, recipe or {}))
-        self.save_hyperparameters(ignore=["prompts", "feature_stats"])
+        # a one-task model keeps the hparams it always had
+        self.save_hyperparameters(ignore=["prompts", "feature_stats", "task_prompts",
+                                          *([] if prompt_tasks else ["prompt_tasks"])])
         self.config, self.recipe = TIMIDConfig(**config), Recipe(**recipe)
         self.model = TIMID(self.config)
         self.criterion = TIMIDLoss(self.recipe.contrastive_weight)
         self.register_data_buffers(self.config.feature_dim, self.config.text_dim, prompts,
                                    feature_stats)
+        self.prompt_tasks = tuple(self.hparams.get("prompt_tasks") or ())
+        if self.prompt_tasks:
+            shape = (len(self.prompt_tasks), 2, self.config.text_dim)
+            table = torch.zeros(shape) if task_prompts is None else torch.as_tensor(
+                np.asarray(task_prompts, dtype=np.float32))
+            if tuple(table.shape) != shape:
+                raise ValueError(f"task_prompts must be {shape}, got {tuple(table.shape)}")
+            self.register_buffer("task_prompts", table)
         self.val_auc = BinaryAUROC()
 
     @classmethod
@@ -86,13 +103,21 @@ class TIMIDModule(MistakeModel):
         :class:`TIMIDConfig` of ``variant``, the others to the :class:`Recipe`."""
         given = asdict(settings)
         network = {f.name: given[f.name] for f in fields(TIMIDConfig) if f.name in given}
-        config = variant_config(variant, TIMIDConfig(data.feature_dim, int(data.prompts.shape[1]),
-                                                     **network))
+        config = variant_config(cls.network_variant(variant),
+                                TIMIDConfig(data.feature_dim, int(data.prompts.shape[1]), **network))
         recipe = Recipe(**{f.name: given[f.name] for f in fields(Recipe) if f.name in given})
+        table = data.task_prompts
         return cls(config, recipe, task=data.task, dataset=data.dataset, variant=variant,
                    feature_meta=data.feature_meta,
                    prompt_encoder=data.feature_meta.get("prompt_encoder", ""),
-                   prompts=data.prompts, feature_stats=feature_statistics(data.train))
+                   prompts=data.prompts, feature_stats=feature_statistics(data.train),
+                   prompt_tasks=tuple(table),
+                   task_prompts=np.stack(list(table.values())) if table else None)
+
+    @classmethod
+    def network_variant(cls, variant: str) -> str:
+        """The :data:`~timid.models.timid.config.VARIANTS_CONFIG` entry of ``variant``'s network."""
+        return variant
 
     # -- the engine's questions -----------------------------------------------------------------
     def trainer_arguments(self) -> dict[str, Any]:
@@ -105,12 +130,27 @@ class TIMIDModule(MistakeModel):
         return (MONITOR, "min") if self.recipe.select == "best" else None
 
     # -- network, steps, optimiser --------------------------------------------------------------
-    def forward(self, features: torch.Tensor, lengths: torch.Tensor):
-        """Standardise with the training statistics, then TIMID."""
-        return self.model(self.standardise(features), lengths, self.prompts)
+    def prompts_for(self, tasks: list[str] | None) -> torch.Tensor:
+        """The prompt pairs of videos of ``tasks``: ``(B, 2, D_text)`` for a model of several
+        tasks, the one pair ``(2, D_text)`` of a one-task model (whatever ``tasks`` says)."""
+        if not self.prompt_tasks:
+            return self.prompts
+        unknown = sorted({t for t in tasks or [""] if t not in self.prompt_tasks})
+        if unknown:
+            raise TimidError(f"this TIMID checkpoint (task {self.task!r}) has prompts for "
+                             f"{', '.join(self.prompt_tasks)}; a video of task "
+                             f"{unknown[0] or '(none given)'!r} cannot be scored: name its task")
+        return self.task_prompts[[self.prompt_tasks.index(t) for t in tasks]]
+
+    def forward(self, features: torch.Tensor, lengths: torch.Tensor,
+                prompts: torch.Tensor | None = None):
+        """Standardise with the training statistics, then TIMID (the stored prompts when
+        ``prompts`` is not given)."""
+        return self.model(self.standardise(features), lengths,
+                          self.prompts if prompts is None else prompts)
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
-        out = self(batch["features"], batch["lengths"])
+        out = self(batch["features"], batch["lengths"], self.prompts_for(batch.get("tasks")))
         losses = self.criterion(out.logits, out.features, batch["lengths"], batch["labels"])
         size = len(batch["keys"])
         for name, value in losses.items():
@@ -119,7 +159,10 @@ class TIMIDModule(MistakeModel):
         return losses["loss"]
 
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
-        probabilities = fuse_crops(self(batch["features"], batch["lengths"]).logits)[None]
+        prompts = self.prompts_for(batch.get("tasks"))
+        if prompts.dim() == 3:  # one video: its pair, shared by its crops
+            prompts = prompts[0]
+        probabilities = fuse_crops(self(batch["features"], batch["lengths"], prompts).logits)[None]
         pooled = mil_pool(probabilities, batch["lengths"][:1], batch["labels"])
         bce = F.binary_cross_entropy(pooled.clamp(1e-7, 1 - 1e-7), batch["labels"].float())
         self.log(MONITOR, bce, on_epoch=True, batch_size=1, prog_bar=True, sync_dist=True)
@@ -138,5 +181,8 @@ class TIMIDModule(MistakeModel):
         features = self.video_features(item, self.config.feature_dim)
         self.eval()
         lengths = torch.full((features.shape[0],), features.shape[1], device=self.device)
-        return fuse_crops(self(features, lengths).logits).cpu().numpy()
+        prompts = self.prompts_for([getattr(item, "task", "")])
+        if prompts.dim() == 3:
+            prompts = prompts[0]
+        return fuse_crops(self(features, lengths, prompts).logits).cpu().numpy()
 

@@ -1,0 +1,168 @@
+"""One model for several tasks: task keys, the data of a several-task run, per-video prompts,
+per-task and overall metrics, leave-one-task-out, and the CLI, on synthetic features."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from test_data import BACKBONE, ENCODER, make_feature_tree
+
+from timid import paths, tasksets
+from timid.cli import main
+from timid.data import LoadedVideo, load_training_data
+from timid.engine import evaluate, load, train
+from timid.errors import TimidError
+
+TRAIN = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER, progress=False)
+TASKS = ("mutex", "ordering")
+
+
+# -- task keys ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("task, hold_out, train_on, test_on, key", [
+    ("mutex", None, ("mutex",), ("mutex",), "mutex"),
+    ("all", None, TASKS, TASKS, "all"),
+    ("ordering,mutex", None, TASKS, TASKS, "all"),
+    ("mutex+ordering", None, TASKS, TASKS, "all"),
+    ("all", "ordering", ("mutex",), ("ordering",), "all-but-ordering"),
+    ("all", "mutex", ("ordering",), ("mutex",), "all-but-mutex"),
+])
+def test_task_keys_name_what_is_trained_and_tested(task, hold_out, train_on, test_on, key):
+    selection = tasksets.select(task, hold_out)
+    assert (selection.train, selection.test, selection.key) == (train_on, test_on, key)
+    assert tasksets.parse(key) == selection
+    assert selection.held_out == hold_out
+    assert selection.single == ("mutex" if key == "mutex" else None)
+
+
+@pytest.mark.parametrize("task, hold_out, message", [
+    ("lion", None, "unknown task 'lion'"),
+    ("mutex,", None, "empty task name"),
+    ("mutex+mutex", None, "named twice"),
+    ("mutex", "ordering", "not among the tasks of --task 'mutex'"),
+    ("mutex", "mutex", "leaves no task to train on"),
+])
+def test_bad_task_keys_are_one_line_errors(task, hold_out, message):
+    with pytest.raises(TimidError, match=message):
+        tasksets.select(task, hold_out)
+
+
+# -- data -----------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("multi")
+    make_feature_tree(root, tasks=TASKS, dim=16, text_dim=8)
+    return root
+
+
+def test_several_tasks_pool_their_videos_and_keep_each_task_and_its_prompts(root):
+    data = load_training_data("synth", "all", BACKBONE, ENCODER, root)
+    assert data.task == "all"
+    # 8 train and 4 val executions per task (make_feature_tree), one view
+    assert sorted(i.task for i in data.train) == ["mutex"] * 8 + ["ordering"] * 8
+    assert sorted(i.task for i in data.val) == ["mutex"] * 4 + ["ordering"] * 4
+    assert all(i.key.startswith(i.task) for i in data.train + data.val)
+    assert set(data.tests) == {"sim/mutex", "sim/ordering", "shifted/mutex", "shifted/ordering"}
+    assert all(i.task == "ordering" for i in data.tests["shifted/ordering"])
+    for task in TASKS:
+        expected = np.load(paths.prompt_feature_path("synth", ENCODER, task, root))
+        np.testing.assert_array_equal(data.task_prompts[task], expected)
+
+
+def test_leave_one_task_out_never_trains_on_the_held_out_task(root):
+    data = load_training_data("synth", "all-but-ordering", BACKBONE, ENCODER, root)
+    assert {i.task for i in data.train + data.val} == {"mutex"}
+    assert set(data.tests) == {"sim/ordering", "shifted/ordering"}
+    # its prompts are given (the only thing it knows of the held-out task)
+    assert set(data.task_prompts) == {"mutex", "ordering"}
+
+
+def test_one_task_data_is_as_before(root):
+    data = load_training_data("synth", "mutex", BACKBONE, ENCODER, root)
+    assert set(data.tests) == {"sim", "shifted"} and data.task_prompts == {}
+    assert {i.task for i in data.train} == {"mutex"}
+
+
+# -- the model ------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def all_run(root):
+    return train("synth", "all", out=root / "all", data_root=root, epochs=2, **TRAIN)
+
+
+def test_each_video_is_read_with_its_own_tasks_prompts(root, all_run):
+    module = load(all_run.best_checkpoint)
+    assert module.prompt_tasks == TASKS
+    features = np.random.default_rng(1).normal(size=(12, 16)).astype(np.float32)
+    scored = {}
+    for task in TASKS:
+        pair = torch.as_tensor(np.load(paths.prompt_feature_path("synth", ENCODER, task, root)))
+        x = (torch.as_tensor(features)[None] - module.feature_mean) / module.feature_std
+        with torch.no_grad():
+            logits = module.model(x, torch.tensor([12]), pair).logits[0]
+        scored[task] = module.score_video(LoadedVideo("v", 0, features, task=task))
+        np.testing.assert_allclose(scored[task], torch.sigmoid(logits).numpy(), rtol=1e-5,
+                                   atol=1e-6)
+    assert not np.allclose(scored["mutex"], scored["ordering"])
+    with pytest.raises(TimidError, match="name its task"):
+        module.score_video(LoadedVideo("v", 0, features))
+
+
+def test_metrics_per_task_and_overall(all_run):
+    metrics = all_run.metrics
+    assert set(metrics) == {"sim", "shifted", "sim/mutex", "sim/ordering", "shifted/mutex",
+                            "shifted/ordering"}
+    for domain in ("sim", "shifted"):
+        parts = [metrics[f"{domain}/{t}"] for t in TASKS]
+        assert metrics[domain]["videos"] == sum(p["videos"] for p in parts)
+        assert metrics[domain]["segments"] == sum(p["segments"] for p in parts)
+        assert metrics[domain]["inference_seconds"] == pytest.approx(
+            sum(p["inference_seconds"] for p in parts))
+    assert metrics["sim/mutex"]["videos"] == 4 and metrics["shifted/ordering"]["videos"] == 2
+
+
+def test_evaluate_reads_the_tasks_from_the_checkpoint(root, all_run):
+    again = evaluate(all_run.best_checkpoint, "synth", data_root=root)
+    assert set(again) == set(all_run.metrics)
+    assert again["sim/ordering"]["AP"] == pytest.approx(all_run.metrics["sim/ordering"]["AP"])
+    only = evaluate(all_run.best_checkpoint, "synth", domain="shifted", data_root=root)
+    assert set(only) == {"shifted", "shifted/mutex", "shifted/ordering"}
+
+
+def test_held_out_task_is_tested_alone_with_its_prompts(root):
+    result = train("synth", "all-but-ordering", out=root / "loo", data_root=root, epochs=1,
+                   **TRAIN)
+    assert set(result.metrics) == {"sim/ordering", "shifted/ordering"}
+    module = load(result.best_checkpoint)
+    assert module.task == "all-but-ordering"
+    ordering = np.load(paths.prompt_feature_path("synth", ENCODER, "ordering", root))
+    np.testing.assert_array_equal(module.task_prompts[module.prompt_tasks.index("ordering")],
+                                  ordering)
+    assert load(result.best_checkpoint, task="ordering") is not None
+
+
+def test_a_checkpoint_of_one_task_refuses_another(root):
+    result = train("synth", "mutex", out=root / "one", data_root=root, epochs=1, **TRAIN)
+    assert not hasattr(load(result.best_checkpoint), "task_prompts")
+    assert "prompt_tasks" not in load(result.best_checkpoint).hparams
+    with pytest.raises(TimidError, match="trained for task 'mutex', not 'ordering'"):
+        load(result.best_checkpoint, task="ordering")
+
+
+def test_a_model_of_one_task_at_a_time_refuses_several(root, tmp_path):
+    with pytest.raises(TimidError, match="lstm_ae.*learns one task at a time"):
+        train("synth", "all", model="lstm_ae", out=tmp_path / "ae", data_root=root, **TRAIN)
+
+
+def test_cli_trains_leave_one_task_out_into_its_key(root, capsys):
+    code = main(["train", "--dataset", "synth", "--task", "all", "--hold-out", "mutex",
+                 "--profile", "tiny", "--backbone", BACKBONE, "--prompt-encoder", ENCODER,
+                 "--data-root", str(root), "--epochs", "1", "--out", str(root / "cli")])
+    assert code == 0
+    saved = json.loads((root / "cli" / "metrics.json").read_text())
+    assert saved["task"] == "all-but-mutex" and set(saved["test"]) == {"sim/mutex",
+                                                                       "shifted/mutex"}
+    assert main(["train", "--task", "mutex", "--hold-out", "ordering", "--profile", "tiny",
+                 "--data-root", str(root)]) == 2
+    assert "not among the tasks of --task 'mutex'" in capsys.readouterr().err
