@@ -178,3 +178,44 @@ def test_validation_fuses_crops_as_test_does(tmp_path):
         y = item.label
         losses.append(-(y * np.log(pooled) + (1 - y) * np.log(1 - pooled)))
     assert logged.iloc[-1] == pytest.approx(np.mean(losses), rel=1e-4)
+
+
+def _another(value, name):
+    """A valid value of the field ``name`` other than its default ``value``."""
+    others = {"select": "last", "smoothing": "fixed"}
+    if name in others:
+        return others[name]
+    if isinstance(value, bool):
+        return not value
+    return value * 2 if isinstance(value, int) else value / 2
+
+
+@pytest.mark.parametrize("name", ["timid", "lstm_ae", "pel4vad"])
+def test_every_setting_reaches_the_network_or_the_recipe(name):
+    """Each field of a model's profile section, changed alone, lands in the module's network
+    config or its recipe and changes nothing else (``variant`` is the engine's argument)."""
+    from dataclasses import asdict, replace
+
+    from timid.data import LoadedVideo, TrainingData
+    from timid.profiles import get_profile
+
+    rng = np.random.default_rng(0)
+    items = [LoadedVideo(f"v{i}", i % 2, rng.normal(size=(1, 5, 12)).astype(np.float32))
+             for i in range(4)]
+    data = TrainingData("d", "mutex", items, items, {}, rng.normal(size=(2, 6)).astype(np.float32))
+    cls = get_model(name)
+    settings = cls.settings(get_profile("default"))
+
+    def built(values):
+        module = cls.from_data(data, replace(settings, **values), MODELS[name].variants[0])
+        return asdict(module.config), asdict(module.recipe)
+
+    default = built({})
+    assert default[0]["feature_dim"] == 12
+    for field, value in asdict(settings).items():
+        if field == "variant":
+            continue
+        changed = _another(value, field)
+        assert any(field in part for part in default), field
+        assert built({field: changed}) == tuple(part | {field: changed} if field in part else part
+                                                for part in default), field

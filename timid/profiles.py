@@ -14,6 +14,7 @@ from typing import Any
 from timid.models.lstm_ae.config import LSTMAESettings
 from timid.models.pel4vad.config import PEL4VADSettings
 from timid.models.qwen_vl.config import QwenVLConfig
+from timid.models.timid.config import TIMIDSettings
 
 
 @dataclass(frozen=True)
@@ -55,30 +56,6 @@ class FeatureConfig:
 
 
 @dataclass(frozen=True)
-class TrainConfig:
-    """TIMID's settings (:mod:`timid.models.timid`); defaults follow the authors' release.
-
-    Network fields go to :class:`timid.models.timid.config.TIMIDConfig`, the others to
-    the training recipe (:class:`timid.models.timid.lightning_model.Recipe`).
-    ``select``: keep the checkpoint of lowest validation loss (``best``) or the last epoch.
-    """
-
-    variant: str = "full"
-    epochs: int = 50
-    batch_size: int = 12
-    lr: float = 5e-5
-    hidden_dim: int = 128
-    out_dim: int = 300
-    heads: int = 1
-    dropout: float = 0.2
-    max_seqlen: int = 200
-    gamma: float = 0.08
-    beta: float = 0.2
-    contrastive_weight: float = 1.0
-    select: str = "best"
-
-
-@dataclass(frozen=True)
 class ExperimentConfig:
     """The book's experiment chapters (:mod:`timid.experiments`)."""
 
@@ -92,7 +69,7 @@ class Profile:
     description: str
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     features: FeatureConfig = field(default_factory=FeatureConfig)
-    train: TrainConfig = field(default_factory=TrainConfig)
+    train: TIMIDSettings = field(default_factory=TIMIDSettings)
     lstm_ae: LSTMAESettings = field(default_factory=LSTMAESettings)
     pel4vad: PEL4VADSettings = field(default_factory=PEL4VADSettings)
     qwen_vl: QwenVLConfig = field(default_factory=QwenVLConfig)
@@ -111,7 +88,7 @@ PROFILES: dict[str, Profile] = {
             episode_seconds=20.0, shifted_per_task=2,
         ),
         features=FeatureConfig(input_size=96, frames_per_segment=2, batch_size=32),
-        train=TrainConfig(epochs=3, batch_size=4, lr=1e-3),
+        train=TIMIDSettings(epochs=3, batch_size=4, lr=1e-3),
         lstm_ae=LSTMAESettings(epochs=3, batch_size=4),
         pel4vad=PEL4VADSettings(epochs=3, batch_size=4),
         qwen_vl=QwenVLConfig(frames_per_segment=2, frame_size=56, segment_batch=4),
@@ -124,7 +101,7 @@ PROFILES: dict[str, Profile] = {
         # they are to be chosen on validation with `timid sweep --grid lr=5e-5,1e-4
         # dropout=0.2,0.5 --variants full release` on the default dataset (not yet run: the
         # dataset could not be generated and extracted in the session that added the sweep).
-        train=TrainConfig(lr=1e-4, dropout=0.5),
+        train=TIMIDSettings(lr=1e-4, dropout=0.5),
         # The release's batches of 128 videos give ~13 steps an epoch on UCF-Crime's 1610
         # training videos; on our ~120, batches of 16 keep ~8 (one batch of 128 would give 1).
         pel4vad=PEL4VADSettings(batch_size=16),

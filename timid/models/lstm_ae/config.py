@@ -5,28 +5,31 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
-@dataclass(frozen=True)
-class LSTMAEConfig:
-    """Sizes of one LSTM auto-encoder."""
+@dataclass(frozen=True, kw_only=True)
+class LSTMAENetwork:
+    """Sizes of an LSTM auto-encoder that a profile sets."""
 
-    feature_dim: int
     hidden_dim: int = 128
     latent_dim: int = 64
     layers: int = 1
 
 
 @dataclass(frozen=True)
-class LSTMAESettings:
-    """Network sizes and training recipe of the LSTM auto-encoder.
+class LSTMAEConfig(LSTMAENetwork):
+    """One LSTM auto-encoder: the feature size and the :class:`LSTMAENetwork` fields (keyword-only)."""
+
+    feature_dim: int
+
+
+@dataclass(frozen=True)
+class LSTMAESettings(LSTMAENetwork):
+    """The LSTM auto-encoder's section of a profile: the :class:`LSTMAENetwork` sizes and the recipe.
 
     The paper gives none; these are ours: one LSTM layer of 128 units each way, a
     64-d code, Adam at 1e-3 on the mean squared reconstruction error of the normal
     training videos, the checkpoint of lowest error on the normal validation videos.
     """
 
-    hidden_dim: int = 128
-    latent_dim: int = 64
-    layers: int = 1
     lr: float = 1e-3
     epochs: int = 50
     batch_size: int = 16

@@ -22,7 +22,7 @@ import torch
 from timid.data import TrainingData, feature_statistics
 from timid.errors import TimidError
 from timid.models.base import MistakeModel, settings_fields
-from timid.models.lstm_ae.config import LSTMAEConfig, LSTMAESettings
+from timid.models.lstm_ae.config import LSTMAEConfig, LSTMAENetwork, LSTMAESettings
 from timid.models.lstm_ae.torch_model import ErrorCalibration, LSTMAutoEncoder, reconstruction_error
 
 MONITOR = "val/error"
@@ -55,7 +55,7 @@ class LSTMAEModule(MistakeModel):
 
     @classmethod
     def from_data(cls, data: TrainingData, settings: LSTMAESettings, variant: str) -> LSTMAEModule:
-        config = LSTMAEConfig(data.feature_dim, **settings_fields(settings, LSTMAEConfig))
+        config = LSTMAEConfig(data.feature_dim, **settings_fields(settings, LSTMAENetwork))
         return cls(config, settings, task=data.task, dataset=data.dataset, variant=variant,
                    feature_meta=data.feature_meta, feature_stats=feature_statistics(data.train))
 

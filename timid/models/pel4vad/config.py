@@ -11,12 +11,10 @@ from dataclasses import dataclass
 SMOOTHING = ("none", "slide", "fixed")
 
 
-@dataclass(frozen=True)
-class PEL4VADConfig:
-    """Sizes and switches of one PEL4VAD network (release defaults for UCF-Crime)."""
+@dataclass(frozen=True, kw_only=True)
+class PEL4VADNetwork:
+    """Sizes and switches of a PEL4VAD network that a profile sets (release defaults for UCF-Crime)."""
 
-    feature_dim: int
-    text_dim: int
     hidden_dim: int = 128
     out_dim: int = 300
     heads: int = 1
@@ -43,8 +41,16 @@ class PEL4VADConfig:
 
 
 @dataclass(frozen=True)
-class PEL4VADSettings:
-    """The network fields of :class:`PEL4VADConfig` (but the data's sizes) and the recipe.
+class PEL4VADConfig(PEL4VADNetwork):
+    """One PEL4VAD network: the data's sizes and the :class:`PEL4VADNetwork` fields (keyword-only)."""
+
+    feature_dim: int
+    text_dim: int
+
+
+@dataclass(frozen=True)
+class PEL4VADSettings(PEL4VADNetwork):
+    """PEL4VAD's section of a profile: the :class:`PEL4VADNetwork` fields and the recipe.
 
     Recipe as released: Adam at 5e-4, 50 epochs, batches of 128 videos binned to at
     most 200 segments, KL weight (``lamda``) 1. The release keeps the epoch of best
@@ -52,18 +58,6 @@ class PEL4VADSettings:
     or the last epoch (``"last"``), never chosen on test.
     """
 
-    hidden_dim: int = 128
-    out_dim: int = 300
-    heads: int = 1
-    window: int = 9
-    gamma: float = 0.6
-    bias: float = 0.2
-    power_norm: bool = True
-    kernel: int = 9
-    dropout: float = 0.1
-    temperature: float = 0.09
-    smoothing: str = "slide"
-    kappa: int = 7
     lr: float = 5e-4
     epochs: int = 50
     batch_size: int = 128

@@ -21,7 +21,7 @@ from torchmetrics.classification import BinaryAUROC
 
 from timid.data import TrainingData, feature_statistics
 from timid.models.base import MistakeModel, settings_fields
-from timid.models.pel4vad.config import PEL4VADConfig, PEL4VADSettings
+from timid.models.pel4vad.config import PEL4VADConfig, PEL4VADNetwork, PEL4VADSettings
 from timid.models.pel4vad.torch_model import PEL4VAD, mil_bce, prompt_alignment_loss, smooth_scores
 
 MONITOR = "val/bce"
@@ -60,7 +60,7 @@ class PEL4VADModule(MistakeModel):
     def from_data(cls, data: TrainingData, settings: PEL4VADSettings,
                   variant: str) -> PEL4VADModule:
         config = PEL4VADConfig(data.feature_dim, int(data.prompts.shape[1]),
-                               **settings_fields(settings, PEL4VADConfig))
+                               **settings_fields(settings, PEL4VADNetwork))
         return cls(config, settings, task=data.task, dataset=data.dataset, variant=variant,
                    feature_meta=data.feature_meta, prompts=data.prompts,
                    feature_stats=feature_statistics(data.train))

@@ -1,6 +1,8 @@
-"""TIMID's network configuration and its named variants (no torch here: the CLI reads it).
+"""TIMID's network configuration, its named variants and its settings (no torch here: the CLI reads it).
 
-:class:`TIMIDConfig` is every size and switch of the network. The paper's text
+:class:`TIMIDConfig` is every size and switch of the network; a profile sets the
+sizes of :class:`TIMIDNetwork` and the training :class:`Recipe` through
+:class:`TIMIDSettings`, which is made of those two. The paper's text
 gives the defaults; the ``release_*`` fields switch to what the authors' public
 code does where it differs from the text (the ``release`` variants set them all):
 
@@ -30,21 +32,29 @@ from dataclasses import dataclass, replace
 
 BLOCKS = ("full", "semantic_only", "temporal_only")
 INITS = ("default", "xavier")
+SELECTIONS = ("best", "last")
 
 
-@dataclass(frozen=True)
-class TIMIDConfig:
-    """Sizes and switches of one TIMID network (``blocks``: which blocks it has)."""
+@dataclass(frozen=True, kw_only=True)
+class TIMIDNetwork:
+    """The sizes of a TIMID network that a profile sets."""
 
-    feature_dim: int
-    text_dim: int
-    blocks: str = "full"
     hidden_dim: int = 128
     out_dim: int = 300
     heads: int = 1
     dropout: float = 0.2
     gamma: float = 0.08
     beta: float = 0.2
+
+
+@dataclass(frozen=True)
+class TIMIDConfig(TIMIDNetwork):
+    """One TIMID network: the data's sizes, which blocks it has, the release switches and
+    the profile's sizes (:class:`TIMIDNetwork`, keyword-only)."""
+
+    feature_dim: int
+    text_dim: int
+    blocks: str = "full"
     cross_dim: int | None = None  # None: hidden_dim
     context_norm: bool = False
     prior_sign: int = 1
@@ -68,6 +78,33 @@ class TIMIDConfig:
     @property
     def cross_width(self) -> int:
         return self.cross_dim or self.hidden_dim
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """How TIMID is trained (apart from the network): optimiser, loss weight, loaders, selection.
+
+    ``select``: keep the checkpoint of lowest validation loss (``best``) or the last epoch.
+    """
+
+    lr: float = 5e-5
+    epochs: int = 50
+    batch_size: int = 12
+    max_seqlen: int = 200
+    contrastive_weight: float = 1.0
+    select: str = "best"
+
+    def __post_init__(self) -> None:
+        if self.select not in SELECTIONS:
+            raise ValueError(f"unknown select {self.select!r} (choose from: {', '.join(SELECTIONS)})")
+
+
+@dataclass(frozen=True)
+class TIMIDSettings(Recipe, TIMIDNetwork):
+    """TIMID's section of a profile: the variant, the network's sizes and the recipe;
+    defaults follow the authors' release."""
+
+    variant: str = "full"
 
 
 #: What the authors' public code does where it differs from the paper's text.

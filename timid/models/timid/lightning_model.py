@@ -15,7 +15,7 @@ every task it was trained or is tested on (``prompt_tasks``, buffer
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -25,29 +25,12 @@ from torchmetrics.classification import BinaryAUROC
 
 from timid.data import TrainingData, feature_statistics
 from timid.errors import TimidError
-from timid.models.base import MistakeModel
-from timid.models.timid.config import TIMIDConfig, variant_config
+from timid.models.base import MistakeModel, settings_fields
+from timid.models.timid.config import Recipe, TIMIDConfig, TIMIDNetwork, TIMIDSettings, variant_config
 from timid.models.timid.loss import TIMIDLoss, mil_pool
 from timid.models.timid.torch_model import TIMID
 
 MONITOR = "val/bce"
-SELECTIONS = ("best", "last")
-
-
-@dataclass(frozen=True)
-class Recipe:
-    """How TIMID is trained (apart from the network): optimiser, loss weight, loaders, selection."""
-
-    lr: float = 5e-5
-    epochs: int = 50
-    batch_size: int = 12
-    max_seqlen: int = 200
-    contrastive_weight: float = 1.0
-    select: str = "best"
-
-    def __post_init__(self) -> None:
-        if self.select not in SELECTIONS:
-            raise ValueError(f"unknown select {self.select!r} (choose from: {', '.join(SELECTIONS)})")
 
 
 def fuse_crops(logits: torch.Tensor) -> torch.Tensor:
@@ -94,18 +77,17 @@ class TIMIDModule(MistakeModel):
         self.val_auc = BinaryAUROC()
 
     @classmethod
-    def settings(cls, profile):
+    def settings(cls, profile) -> TIMIDSettings:
         return profile.train
 
     @classmethod
-    def from_data(cls, data: TrainingData, settings, variant: str) -> TIMIDModule:
-        """Network fields of ``settings`` (a :class:`timid.profiles.TrainConfig`) go to the
-        :class:`TIMIDConfig` of ``variant``, the others to the :class:`Recipe`."""
-        given = asdict(settings)
-        network = {f.name: given[f.name] for f in fields(TIMIDConfig) if f.name in given}
+    def from_data(cls, data: TrainingData, settings: TIMIDSettings, variant: str) -> TIMIDModule:
+        """The network sizes of ``settings`` go to the :class:`TIMIDConfig` of ``variant``,
+        its recipe fields to the :class:`Recipe`."""
         config = variant_config(cls.network_variant(variant),
-                                TIMIDConfig(data.feature_dim, int(data.prompts.shape[1]), **network))
-        recipe = Recipe(**{f.name: given[f.name] for f in fields(Recipe) if f.name in given})
+                                TIMIDConfig(data.feature_dim, int(data.prompts.shape[1]),
+                                            **settings_fields(settings, TIMIDNetwork)))
+        recipe = Recipe(**settings_fields(settings, Recipe))
         table = data.task_prompts
         return cls(config, recipe, task=data.task, dataset=data.dataset, variant=variant,
                    feature_meta=data.feature_meta,
