@@ -11,7 +11,7 @@ from test_data import BACKBONE, ENCODER, make_feature_tree
 
 from timid.errors import TimidError
 from timid.experiments import grid as grid_module
-from timid.experiments.grid import Cell, grid, records_table, run_grid
+from timid.experiments.grid import Cell, grid, records_table, run_grid, run_records
 from timid.experiments.stats import aggregate, mean_std, pivot, verdict
 
 OPTIONS = {"backbone": BACKBONE, "prompt_encoder": ENCODER, "epochs": 2}
@@ -56,6 +56,35 @@ def test_a_finished_cell_is_read_back_not_rerun(ran, monkeypatch):
     pd.testing.assert_frame_equal(again, table)
     with pytest.raises(TimidError, match=r"cell\.json: made with other settings"):
         run_grid(cells, root / "runs", "tiny", root, OPTIONS | {"epochs": 3}, progress=False)
+
+
+def _test_metrics(record: dict) -> dict:
+    return {domain: {k: v for k, v in found.items() if k != "inference_seconds"}
+            for domain, found in record["test"].items()}
+
+
+def test_cells_trained_in_parallel_equal_cells_trained_one_after_another(ran, tmp_path, monkeypatch):
+    import torch
+
+    root, cells, _ = ran
+    cells = cells + grid(["synth"], [("timid", "temporal_only")], ["mutex"], [0])
+    monkeypatch.setattr(grid_module.os, "cpu_count", lambda: 2)  # one thread per process
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        one = run_records(cells, tmp_path / "one", "tiny", root, OPTIONS, progress=False, jobs=1)
+    finally:
+        torch.set_num_threads(threads)
+    two = run_records(cells, tmp_path / "two", "tiny", root, OPTIONS, progress=False, jobs=2)
+    assert [r["cell"] for r in two] == [r["cell"] for r in one] == [c.__dict__ for c in cells]
+    assert [_test_metrics(r) for r in two] == [_test_metrics(r) for r in one]
+
+
+def test_a_failing_cell_in_parallel_is_raised(ran, tmp_path):
+    root, cells, _ = ran
+    with pytest.raises(TimidError, match="model 'nope'"):
+        run_records([cells[0], Cell("synth", "nope", "default", "mutex", 0)], tmp_path, "tiny",
+                    root, OPTIONS, progress=False, jobs=2)
 
 
 def test_unknown_model_is_a_clear_error(tmp_path):

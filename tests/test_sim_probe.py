@@ -37,3 +37,33 @@ def test_probe_sees_a_stay_length_shortcut_and_not_noise():
     rng = np.random.default_rng(0)
     assert all(v > 0.9 for v in probe_auc(_table(rng, shift=3.0)).values())
     assert all(abs(v - 0.5) < 0.15 for v in probe_auc(_table(rng, shift=0.0)).values())
+
+
+def _simulated_row(packed):
+    from timid.sim.generate import simulate
+    from timid.sim.probe import order_free_statistics
+
+    job, config = packed
+    _, poses, trace, _ = simulate(job, config)
+    return {"task": job.task, "label": job.label, "group": f"{job.layout}-{job.plan // 2}",
+            **order_free_statistics(trace, np.round(poses, 4), config.fps)}
+
+
+@pytest.mark.slow
+def test_default_profile_has_no_order_free_shortcut():
+    """The default profile's executions of layout l0 (26 per task, simulated without rendering):
+    order-free statistics must not tell a mistake from a normal execution (ROC-AUC <= 0.65)."""
+    import multiprocessing
+
+    from timid.profiles import get_profile
+    from timid.sim.episodes import plan_jobs
+
+    config = get_profile("default").dataset
+    jobs = [(job, config) for job in plan_jobs(config, 0) if job.domain == "sim" and job.layout == 0]
+    assert len(jobs) == 52
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        table = pd.DataFrame(pool.map(_simulated_row, jobs))
+    assert table.groupby("task")["label"].mean().tolist() == [0.5, 0.5]
+    scores = probe_auc(table)
+    assert set(scores) == {"mutex", "ordering"}
+    assert all(score <= 0.65 for score in scores.values()), scores

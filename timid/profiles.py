@@ -61,6 +61,7 @@ class ExperimentConfig:
 
     seeds: int = 3  # training seeds of every configuration (the data are generated once)
     ablation_tasks: tuple[str, ...] | None = None  # tasks of the ablations; None: every task
+    jobs: int = 1  # training cells run at once, each in its own process (timid.experiments.grid)
 
 
 @dataclass(frozen=True)
@@ -105,6 +106,8 @@ PROFILES: dict[str, Profile] = {
         # The release's batches of 128 videos give ~13 steps an epoch on UCF-Crime's 1610
         # training videos; on our ~120, batches of 16 keep ~8 (one batch of 128 would give 1).
         pel4vad=PEL4VADSettings(batch_size=16),
+        # two single-threaded trainings at once: ~2x the cells per hour of one on both cores
+        experiments=ExperimentConfig(jobs=2),
     ),
     "paper": Profile(
         name="paper",

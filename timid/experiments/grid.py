@@ -8,14 +8,23 @@ a cell whose ``cell.json`` exists is read back and not rerun, so an interrupted
 grid resumes where it stopped. The table has one row per (cell, domain, metric):
 columns ``dataset, model, variant, task, seed, domain, metric, value``; the
 training time is the metric ``train_seconds`` of the domain ``train``.
+
+Cells are independent, so ``jobs`` of them train at once, each in its own process
+with an equal share of the cores (the profile's ``experiments.jobs``): on a 2-core
+CPU two single-threaded trainings do about twice the work of one using both
+cores. A cell's result depends on its seed and settings only, not on which
+process trains it (the threads a process uses can change its last float bits,
+so compare runs made with the same ``jobs``).
 """
 
 from __future__ import annotations
 
 import itertools
+import multiprocessing
 import os
 import time
 from collections.abc import Iterable
+from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -126,19 +135,64 @@ def records_table(records: Iterable[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
+def _share_cores(threads: int) -> None:
+    import torch
+
+    torch.set_num_threads(threads)
+
+
 def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
                 data_root: str | os.PathLike | None = None,
-                options: dict[str, Any] | None = None, progress: bool = True) -> list[dict]:
-    """Run (or read back) every distinct cell; their records in order of first appearance."""
+                options: dict[str, Any] | None = None, progress: bool = True,
+                jobs: int | None = None) -> list[dict]:
+    """Run (or read back) every distinct cell; their records in order of first appearance.
+
+    ``jobs`` cells train at once in their own processes (default: the profile's
+    ``experiments.jobs``); finished cells are read back here. The first failure
+    stops the cells not yet started and is raised.
+    """
     from tqdm.auto import tqdm
 
+    from timid.profiles import get_profile
+
     distinct = list(dict.fromkeys(cells))
-    return [run_cell(cell, runs, profile, data_root, options)
-            for cell in tqdm(distinct, desc="cells", unit="run", disable=not progress)]
+    jobs = int(jobs or get_profile(profile).experiments.jobs)
+    if jobs < 1:
+        raise TimidError(f"jobs must be at least 1, not {jobs}")
+    todo = [cell for cell in distinct if not (cell.run_dir(runs) / RECORD).exists()]
+    bar = tqdm(total=len(distinct), desc="cells", unit="run", disable=not progress)
+    if jobs == 1 or len(todo) < 2:
+        records = []
+        for cell in distinct:
+            records.append(run_cell(cell, runs, profile, data_root, options))
+            bar.update()
+        bar.close()
+        return records
+    records = {cell: run_cell(cell, runs, profile, data_root, options)
+               for cell in distinct if cell not in todo}  # read back (and checked) here
+    bar.update(len(records))
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    with ProcessPoolExecutor(min(jobs, len(todo)), mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_share_cores, initargs=(threads,)) as pool:
+        pending = {pool.submit(run_cell, cell, runs, profile, data_root, options): cell
+                   for cell in todo}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_EXCEPTION)
+            for future in done:
+                cell = pending.pop(future)
+                if future.exception() is not None:
+                    for other in pending:
+                        other.cancel()
+                    bar.close()
+                    raise future.exception()
+                records[cell] = future.result()
+                bar.update()
+    bar.close()
+    return [records[cell] for cell in distinct]
 
 
 def run_grid(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
              data_root: str | os.PathLike | None = None, options: dict[str, Any] | None = None,
-             progress: bool = True) -> pd.DataFrame:
+             progress: bool = True, jobs: int | None = None) -> pd.DataFrame:
     """Run (or read back) every cell; the tidy table of all their metrics."""
-    return records_table(run_records(cells, runs, profile, data_root, options, progress))
+    return records_table(run_records(cells, runs, profile, data_root, options, progress, jobs))
