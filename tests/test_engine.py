@@ -73,6 +73,16 @@ def test_same_seed_same_metrics(trained, tmp_path):
                 assert again.metrics[domain][name] == pytest.approx(value, nan_ok=True), name
 
 
+def test_a_relative_out_folder_trains_and_records_absolute_paths(trained, tmp_path, monkeypatch):
+    root, result = trained
+    monkeypatch.chdir(tmp_path)
+    again = train("synth", "mutex", out="relative/run", data_root=root, epochs=3, **TRAIN)
+    assert again.out_dir == tmp_path / "relative" / "run"
+    assert again.best_checkpoint.is_absolute() and again.best_checkpoint.is_file()
+    assert json.loads((tmp_path / "relative" / "run" / "metrics.json").read_text())["checkpoint"] == str(
+        again.best_checkpoint)
+
+
 def test_model_learns_the_planted_signal(tmp_path):
     make_feature_tree(tmp_path, dim=32, text_dim=8, per_split={"train": 12, "val": 4, "test": 6})
     result = run(tmp_path, "learn", epochs=25)

@@ -153,7 +153,7 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
                          f"prompts): train it with one --task, not {task!r}")
     settings = model_settings(cls, profile, {"epochs": epochs} | overrides)
     features = get_profile(profile).features
-    out_dir = Path(out) if out else default_out_dir(dataset, task, model, variant, seed)
+    out_dir = (Path(out) if out else default_out_dir(dataset, task, model, variant, seed)).absolute()
     last, finished = out_dir / "checkpoints" / "last.ckpt", out_dir / "metrics.json"
     if resume and force:
         raise TimidError("--resume continues a run and --force replaces it: pass one of them")
