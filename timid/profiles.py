@@ -98,11 +98,13 @@ PROFILES: dict[str, Profile] = {
     "default": Profile(
         name="default",
         description="the embedded default: a 2-core CPU in well under an hour",
-        # lr 1e-4 / dropout 0.5 were set from test-split numbers before `timid sweep` existed;
-        # they are to be chosen on validation with `timid sweep --grid lr=5e-5,1e-4
-        # dropout=0.2,0.5 --variants full release` on the default dataset (not yet run: the
-        # dataset could not be generated and extracted in the session that added the sweep).
-        train=TIMIDSettings(lr=1e-4, dropout=0.5),
+        # Chosen on validation only: `timid sweep --tasks mutex ordering --variants full
+        # --grid lr=5e-5,2e-4 dropout=0.2,0.5 --seeds 0 1 2` on the default dataset
+        # (book/tables/sweep_default.csv): lr 5e-5 (the release's), dropout 0.5 and the
+        # checkpoint of lowest validation loss have the lowest mean video BCE over both tasks
+        # (mutex 0.635 +- 0.043, within the spread of its best point; ordering 0.406 +- 0.213,
+        # its best), against 0.62 for the next point.
+        train=TIMIDSettings(dropout=0.5),
         # The release's batches of 128 videos give ~13 steps an epoch on UCF-Crime's 1610
         # training videos; on our ~120, batches of 16 keep ~8 (one batch of 128 would give 1).
         pel4vad=PEL4VADSettings(batch_size=16),

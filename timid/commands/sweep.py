@@ -62,5 +62,5 @@ def run(args) -> int:
     table = sweep(args.dataset or args.profile, args.tasks, grid, args.seeds, out=args.out,
                   model=args.model, variants=args.variants, profile=args.profile,
                   data_root=args.data_root, progress=not args.no_progress, **options)
-    print(summary(table, list(grid)).round(4).to_string(index=False))
+    print(summary(table, list(grid)).to_string(index=False, float_format="{:.4g}".format))
     return 0
