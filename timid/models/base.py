@@ -21,12 +21,18 @@ instead of the engine knowing it:
   prompts, training statistics) and its settings;
 * :meth:`trainer_arguments`, :meth:`loader_arguments`, :meth:`checkpoint_monitor`:
   its Trainer overrides, loader sizes and how its checkpoint is chosen on validation;
-* :meth:`score_video`: per-segment mistake probabilities ``(T,)`` of one video item.
+* :meth:`score_video`: per-segment mistake probabilities ``(T,)`` of one video item;
+  :meth:`score_causal` the same from each segment's past and present alone (for
+  monitoring; by default the model re-run on every prefix) and :meth:`causal_stream`
+  a model's own step-by-step causal mode, when it has one.
 
 The training and validation steps, loss and optimiser are the model's own. The
 checkpoint holds what prediction needs: the model name (``checkpoint["timid_model"]``),
 and in ``hparams`` the task, dataset, variant and feature metadata; the prompt
-features and feature statistics are buffers (:meth:`register_data_buffers`).
+features and feature statistics are buffers (:meth:`register_data_buffers`). The
+monitor's alarm settings, chosen on validation videos after training
+(:mod:`timid.monitor.validation`), are ``checkpoint["timid_alarm"]``, read into
+:attr:`MistakeModel.alarm` (``None`` when the checkpoint has none).
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ from timid.errors import TimidError
 LEARNING_TYPES = ("weak", "one_class", "zero_shot")
 INPUTS = ("features", "frames")
 CHECKPOINT_KEY = "timid_model"
+ALARM_KEY = "timid_alarm"
 
 
 def settings_fields(settings: Any, target: type) -> dict[str, Any]:
@@ -58,6 +65,7 @@ class MistakeModel(L.LightningModule):
     learning_type: ClassVar[str] = "weak"
     inputs: ClassVar[str] = "features"
     multi_task: ClassVar[bool] = False
+    alarm: dict[str, Any] | None = None  # the checkpoint's alarm settings, when it has them
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -105,6 +113,26 @@ class MistakeModel(L.LightningModule):
     def score_video(self, item) -> np.ndarray:
         """Mistake probability of each segment ``(T,)`` of one video item, in [0, 1]."""
         raise NotImplementedError
+
+    def score_causal(self, item) -> np.ndarray:
+        """Each segment's probability from the segments up to it (what a live monitor can
+        know): here :meth:`score_video` of every prefix, keeping its newest segment
+        (``T`` runs); a model with a causal mode computes it in one."""
+        from timid.data import LoadedVideo, item_task
+
+        if self.inputs != "features":
+            raise TimidError(f"model {self.name!r} reads frames: no causal scores from features")
+        features = np.asarray(item.load_features(), dtype=np.float32)
+        return np.array([self.score_video(LoadedVideo(item.key, item.label,
+                                                      features[..., :t + 1, :],
+                                                      task=item_task(item)))[-1]
+                         for t in range(features.shape[-2])])
+
+    def causal_stream(self, task: str = ""):
+        """An object whose ``push(vector)`` scores the next segment of a video of ``task`` from
+        its ``(D,)`` or ``(C, D)`` features, equal to :meth:`score_causal`; ``None``: no such
+        mode."""
+        return None
 
     # -- shared helpers -------------------------------------------------------------------------
     @property
@@ -161,3 +189,8 @@ class MistakeModel(L.LightningModule):
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint[CHECKPOINT_KEY] = self.name
+        if self.alarm is not None:
+            checkpoint[ALARM_KEY] = self.alarm
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        self.alarm = checkpoint.get(ALARM_KEY)

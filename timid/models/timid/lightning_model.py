@@ -23,7 +23,7 @@ import torch
 from torch.nn import functional as F
 from torchmetrics.classification import BinaryAUROC
 
-from timid.data import TrainingData, feature_statistics
+from timid.data import TrainingData, feature_statistics, item_task
 from timid.errors import TimidError
 from timid.models.base import MistakeModel, settings_fields
 from timid.models.timid.config import Recipe, TIMIDConfig, TIMIDNetwork, TIMIDSettings, variant_config
@@ -124,12 +124,17 @@ class TIMIDModule(MistakeModel):
                              f"{unknown[0] or '(none given)'!r} cannot be scored: name its task")
         return self.task_prompts[[self.prompt_tasks.index(t) for t in tasks]]
 
+    def video_prompts(self, task: str) -> torch.Tensor:
+        """The prompt pair ``(2, D_text)`` of one video of ``task``."""
+        prompts = self.prompts_for([task])
+        return prompts[0] if prompts.dim() == 3 else prompts
+
     def forward(self, features: torch.Tensor, lengths: torch.Tensor,
-                prompts: torch.Tensor | None = None):
+                prompts: torch.Tensor | None = None, causal: bool = False):
         """Standardise with the training statistics, then TIMID (the stored prompts when
-        ``prompts`` is not given)."""
+        ``prompts`` is not given; ``causal``: its causal mode)."""
         return self.model(self.standardise(features), lengths,
-                          self.prompts if prompts is None else prompts)
+                          self.prompts if prompts is None else prompts, causal=causal)
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
         out = self(batch["features"], batch["lengths"], self.prompts_for(batch.get("tasks")))
@@ -158,13 +163,32 @@ class TIMIDModule(MistakeModel):
         return {"optimizer": optimizer, "lr_scheduler": schedule}
 
     @torch.no_grad()
-    def score_video(self, item) -> np.ndarray:
-        """Segment mistake probabilities ``(T,)`` of one video, its crops fused by :func:`fuse_crops`."""
-        features = self.video_features(item, self.config.feature_dim)
+    def score_video(self, item, causal: bool = False) -> np.ndarray:
+        """Segment mistake probabilities ``(T,)`` of one video, its crops fused by
+        :func:`fuse_crops`; ``causal``: TIMID's causal mode, each segment from its past."""
+        features, lengths = self.video_crops(item, self.config.feature_dim)
         self.eval()
-        lengths = torch.full((features.shape[0],), features.shape[1], device=self.device)
-        prompts = self.prompts_for([getattr(item, "task", "")])
-        if prompts.dim() == 3:
-            prompts = prompts[0]
-        return fuse_crops(self(features, lengths, prompts).logits).cpu().numpy()
+        prompts = self.video_prompts(item_task(item))
+        return fuse_crops(self(features, lengths, prompts, causal=causal).logits).cpu().numpy()
+
+    def score_causal(self, item) -> np.ndarray:
+        return self.score_video(item, causal=True)
+
+    def causal_stream(self, task: str = "") -> TIMIDSegmentStream:
+        self.eval()
+        return TIMIDSegmentStream(self, self.video_prompts(task))
+
+
+class TIMIDSegmentStream:
+    """``push(vector)``: the next segment's probability from its ``(D,)`` or ``(C, D)``
+    features, standardised and its crops fused as :meth:`TIMIDModule.score_video` does."""
+
+    def __init__(self, module: TIMIDModule, prompts: torch.Tensor) -> None:
+        self.module, self.stream = module, module.model.stream(prompts)
+
+    @torch.no_grad()
+    def push(self, vector: np.ndarray) -> float:
+        x = torch.as_tensor(np.asarray(vector, dtype=np.float32), device=self.module.device)
+        logits = self.stream.push(self.module.standardise(x.reshape(-1, x.shape[-1])))
+        return float(fuse_crops(logits[:, None])[0])
 

@@ -22,6 +22,14 @@ switches that follow the authors' public code are described in
 :mod:`timid.models.timid.config`. Padding (steps at or beyond a video's length)
 is masked out of every attention and normalisation; outputs at padded steps are
 meaningless and set to zero.
+
+The causal mode (``forward(..., causal=True)``, for monitoring a live video)
+gives each step the output it has from the past and present alone: every
+attention is restricted to keys ``j <= i`` (over the past, the global stream is
+the causal one, so the ``alpha`` mix no longer matters), the release's joint
+normalisation uses the statistics of steps ``0..i`` and a causal head reads the
+earlier steps as they were. :class:`TIMIDStream` computes the same one step at
+a time with the past's keys and values cached, ``O(t)`` a step.
 """
 
 from __future__ import annotations
@@ -35,6 +43,8 @@ from torch.nn import functional as F
 
 from timid.models.timid.config import TIMIDConfig
 
+NORM_EPS = 1e-5  # the joint normalisation's
+
 
 class TIMIDOutput(NamedTuple):
     logits: torch.Tensor  # (B, T) segment logits, 0 at padded steps
@@ -46,9 +56,11 @@ def valid_mask(lengths: torch.Tensor, steps: int) -> torch.Tensor:
     return torch.arange(steps, device=lengths.device)[None, :] < lengths[:, None]
 
 
-def sinusoidal_encoding(steps: int, dim: int, device=None, dtype=torch.float32) -> torch.Tensor:
-    """The standard ``(T, D)`` sine/cosine positional encoding (Vaswani et al.)."""
-    position = torch.arange(steps, device=device, dtype=torch.float32)[:, None]
+def sinusoidal_encoding(steps: int, dim: int, device=None, dtype=torch.float32,
+                        start: int = 0) -> torch.Tensor:
+    """The standard ``(T, D)`` sine/cosine positional encoding (Vaswani et al.) of positions
+    ``start .. start + T - 1``."""
+    position = torch.arange(start, start + steps, device=device, dtype=torch.float32)[:, None]
     div = torch.exp(torch.arange(0, dim, 2, device=device, dtype=torch.float32)
                     * (-math.log(10000.0) / dim))
     encoding = torch.zeros(steps, dim, device=device, dtype=torch.float32)
@@ -63,13 +75,48 @@ def power_l2_normalise(x: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
     return F.normalize(x, p=2, dim=-1)
 
 
-def joint_layer_norm(x: torch.Tensor, mask: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
-    """Normalise each sequence over its valid steps and all channels together (no affine)."""
+def joint_layer_norm(x: torch.Tensor, mask: torch.Tensor, eps: float = NORM_EPS,
+                     causal: bool = False) -> torch.Tensor:
+    """Normalise each sequence over its valid steps and all channels together (no affine).
+
+    ``causal``: step ``t`` with the statistics of the valid steps ``0..t`` only
+    (:class:`RunningMoments`, as a stream has them).
+    """
     weight = mask[..., None].to(x.dtype)
+    if causal:
+        mean, var = RunningMoments.cumulative(x * weight, weight.expand_as(x))
+        return (x - mean) / torch.sqrt(var + eps) * weight
     count = weight.sum((1, 2), keepdim=True).clamp(min=1) * x.shape[-1]
     mean = (x * weight).sum((1, 2), keepdim=True) / count
     var = (((x - mean) * weight) ** 2).sum((1, 2), keepdim=True) / count
     return (x - mean) / torch.sqrt(var + eps) * weight
+
+
+class RunningMoments:
+    """Mean and variance over all channels of the steps so far, in float64 (``E[x^2] - E[x]^2``)."""
+
+    def __init__(self) -> None:
+        self.total = self.squares = self.count = 0.0
+
+    @staticmethod
+    def cumulative(x: torch.Tensor, weight: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(B, T, 1)`` mean and variance of steps ``0..t`` of ``x`` ``(B, T, C)`` (zero where
+        ``weight`` is 0)."""
+        x64 = x.double()
+        count = weight.double().sum(-1).cumsum(1).clamp(min=1)[..., None]
+        mean = x64.sum(-1).cumsum(1)[..., None] / count
+        var = ((x64 ** 2).sum(-1).cumsum(1)[..., None] / count - mean ** 2).clamp(min=0)
+        return mean.to(x.dtype), var.to(x.dtype)
+
+    def update(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Add one step ``(B, 1, C)``; the mean and variance so far, ``(B, 1, 1)``."""
+        x64 = x.double()
+        self.total = self.total + x64.sum(-1, keepdim=True)
+        self.squares = self.squares + (x64 ** 2).sum(-1, keepdim=True)
+        self.count += x.shape[-1]
+        mean = self.total / self.count
+        var = (self.squares / self.count - mean ** 2).clamp(min=0)
+        return mean.to(x.dtype), var.to(x.dtype)
 
 
 def optional_dropout(p: float, enabled: bool) -> nn.Module:
@@ -97,33 +144,47 @@ class TemporalContext(nn.Module):
             nn.Linear(dim // 2, config.out_dim),
         )
 
-    def prior(self, steps: int, device) -> torch.Tensor:
-        """``G_ij = exp(-|gamma (i-j)^2 + s beta|)``, shape ``(T, T)``; ``s`` is ``prior_sign``
-        (zeros when the prior is switched off)."""
+    def prior(self, steps: int, device, query: int | None = None) -> torch.Tensor:
+        """``G_ij = exp(-|gamma (i-j)^2 + s beta|)``, shape ``(T, T)`` (``(1, T)``: the row of
+        the query step ``query``); ``s`` is ``prior_sign``; zeros when the prior is switched off."""
+        keys = torch.arange(steps, device=device, dtype=torch.float32)
+        queries = keys if query is None else torch.tensor([float(query)], device=device)
         if not self.config.prior:
-            return torch.zeros(steps, steps, device=device)
-        idx = torch.arange(steps, device=device, dtype=torch.float32)
-        distance = (idx[:, None] - idx[None, :]) ** 2
+            return torch.zeros(len(queries), steps, device=device)
+        distance = (queries[:, None] - keys[None, :]) ** 2
         return torch.exp(-torch.abs(self.gamma * distance + self.config.prior_sign * self.beta))
 
-    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        batch, steps, dim = x.shape
-        x = x + sinusoidal_encoding(steps, dim, x.device, x.dtype)
-        q, k, v = (t.view(batch, steps, self.heads, self.head_dim).transpose(1, 2)
-                   for t in self.qkv(x).chunk(3, dim=-1))
+    def forward(self, x: torch.Tensor, mask: torch.Tensor, causal: bool = False) -> torch.Tensor:
+        steps = x.shape[1]
+        x = x + sinusoidal_encoding(steps, x.shape[-1], x.device, x.dtype)
+        q, k, v = self.split_heads(x)
         energy = q @ k.transpose(-1, -2) / math.sqrt(self.head_dim) + self.prior(steps, x.device)
         keys = mask[:, None, None, :]
-        context = self._attend(energy, keys, v)
-        if self.config.causal:
-            causal = torch.ones(steps, steps, dtype=torch.bool, device=x.device).tril()
-            weight = torch.sigmoid(self.alpha)
-            context = weight * context + (1 - weight) * self._attend(energy, keys & causal, v)
+        lower = torch.ones(steps, steps, dtype=torch.bool, device=x.device).tril()
+        if causal:  # over the past and present, the global stream is the causal one
+            context = self._attend(energy, keys & lower, v)
+        else:
+            context = self._attend(energy, keys, v)
+            if self.config.causal:
+                weight = torch.sigmoid(self.alpha)
+                context = weight * context + (1 - weight) * self._attend(energy, keys & lower, v)
+        z = self.merged(x, context)
+        z = joint_layer_norm(z, mask, causal=causal) if self.norm is None else self.norm(z)
+        return self.project(z)
+
+    def split_heads(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``Q, K, V`` of ``x`` ``(B, T, D)``, each ``(B, heads, T, head_dim)``."""
+        batch, steps, _ = x.shape
+        return tuple(t.view(batch, steps, self.heads, self.head_dim).transpose(1, 2)
+                     for t in self.qkv(x).chunk(3, dim=-1))
+
+    def merged(self, x: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """``X + merge(context)`` before the normalisation; ``context`` ``(B, heads, T, head_dim)``."""
+        batch, _, steps, _ = context.shape
         context = context.transpose(1, 2).reshape(batch, steps, -1)
         if self.config.context_norm:
             context = power_l2_normalise(context)
-        z = x + self.dropout(self.merge(context))
-        z = joint_layer_norm(z, mask) if self.norm is None else self.norm(z)
-        return self.project(z)
+        return x + self.dropout(self.merge(context))
 
     def _attend(self, energy: torch.Tensor, allowed: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         # A query with no allowed key (a padded step) would give NaN; it sees itself instead.
@@ -187,21 +248,24 @@ class TIMID(nn.Module):
             self.apply(xavier_init)
 
     def forward(self, features: torch.Tensor, lengths: torch.Tensor,
-                prompts: torch.Tensor) -> TIMIDOutput:
+                prompts: torch.Tensor, causal: bool = False) -> TIMIDOutput:
+        """Logits and aligned features; ``causal``: each step from the past and present alone."""
         self._check(features, lengths, prompts)
         batch, steps, _ = features.shape
         mask = valid_mask(lengths, steps)
         if self.temporal is None:
             z = self.linear_time(features)
         else:
-            z = self.temporal(features, mask)
+            z = self.temporal(features, mask, causal=causal)
         if self.semantic is not None:
-            if prompts.dim() == 2:
-                prompts = prompts.expand(batch, -1, -1)
-            z = self.semantic(z, prompts)
+            z = self.semantic(z, per_video(prompts, batch))
         z = z * mask[..., None]
         logits = self.classifier(z).squeeze(-1) * mask
         return TIMIDOutput(logits, z)
+
+    def stream(self, prompts: torch.Tensor) -> TIMIDStream:
+        """The causal mode one step at a time (:class:`TIMIDStream`)."""
+        return TIMIDStream(self, prompts)
 
     def _check(self, features: torch.Tensor, lengths: torch.Tensor, prompts: torch.Tensor) -> None:
         dim, text_dim = self.config.feature_dim, self.config.text_dim
@@ -212,6 +276,68 @@ class TIMID(nn.Module):
         if prompts.shape[-1] != text_dim or prompts.shape[-2] != 2:
             raise ValueError(f"prompts must be (2, {text_dim}) or (B, 2, {text_dim}), "
                              f"got {tuple(prompts.shape)}")
+
+
+def per_video(prompts: torch.Tensor, batch: int) -> torch.Tensor:
+    """The prompt pair ``(2, D_text)`` of every video, ``(B, 2, D_text)``."""
+    return prompts.expand(batch, -1, -1) if prompts.dim() == 2 else prompts
+
+
+class TIMIDStream:
+    """TIMID's causal mode fed one step at a time, the past's keys and values cached.
+
+    :meth:`push` takes step ``t``'s (standardised) features ``(B, D)`` and returns
+    its logits ``(B,)``, equal to ``forward(..., causal=True)`` at step ``t``: one
+    attention row over ``t + 1`` keys, running moments for the joint normalisation,
+    the last ``k`` inputs of a causal head. Eval mode only (no dropout).
+    """
+
+    def __init__(self, net: TIMID, prompts: torch.Tensor) -> None:
+        self.net, self.prompts, self.steps = net, prompts, 0
+        self.keys = self.values = self.window = None
+        self.moments = RunningMoments()
+
+    @torch.no_grad()
+    def push(self, x: torch.Tensor) -> torch.Tensor:
+        net = self.net
+        if net.training:
+            raise RuntimeError("TIMIDStream runs the network in eval mode only")
+        z = net.linear_time(x) if net.temporal is None else self._temporal(x)
+        if net.semantic is not None:
+            z = net.semantic(z[:, None], per_video(self.prompts, len(x)))[:, 0]
+        self.steps += 1
+        if not isinstance(net.classifier, CausalConvHead):
+            return net.classifier(z)[:, 0]
+        if self.window is None:  # the head's left zero padding
+            self.window = z.new_zeros(len(z), z.shape[-1], net.classifier.kernel)
+        self.window = torch.cat([self.window[..., 1:], z[..., None]], dim=-1)
+        return net.classifier.conv(self.window)[:, 0, 0]
+
+    def _temporal(self, x: torch.Tensor) -> torch.Tensor:
+        block, t = self.net.temporal, self.steps
+        x = x[:, None] + sinusoidal_encoding(1, x.shape[-1], x.device, x.dtype, start=t)
+        q, k, v = block.split_heads(x)
+        self._cache(k, v)
+        keys, values = self.keys[:, :, :t + 1], self.values[:, :, :t + 1]
+        energy = q @ keys.transpose(-1, -2) / math.sqrt(block.head_dim) \
+            + block.prior(t + 1, x.device, query=t)
+        z = block.merged(x, torch.softmax(energy, dim=-1) @ values)
+        if block.norm is None:
+            mean, var = self.moments.update(z)
+            z = (z - mean) / torch.sqrt(var + NORM_EPS)
+        else:
+            z = block.norm(z)
+        return block.project(z)[:, 0]
+
+    def _cache(self, k: torch.Tensor, v: torch.Tensor) -> None:
+        """Append step t's keys and values, doubling the buffers when full."""
+        t = self.steps
+        if self.keys is None or t == self.keys.shape[2]:
+            grown = [c.new_empty(*c.shape[:2], max(16, 2 * t), c.shape[-1]) for c in (k, v)]
+            if self.keys is not None:
+                grown[0][:, :, :t], grown[1][:, :, :t] = self.keys, self.values
+            self.keys, self.values = grown
+        self.keys[:, :, t], self.values[:, :, t] = k[:, :, 0], v[:, :, 0]
 
 
 def xavier_init(module: nn.Module) -> None:
