@@ -236,15 +236,17 @@ def small_backbone(monkeypatch, lite0):
 
 
 def expected_prefix_probabilities(module, features):
+    """Segment t's probability from the ordinary model run on segments 0..t, for every t."""
     return np.array([module.score_video(LoadedVideo("v", -1, features[..., :t + 1, :]))[-1]
                      for t in range(features.shape[-2])])
 
 
-def test_monitor_a_file_prints_each_segment_and_writes_jsonl(checkpoint, video, lite0,
+@pytest.mark.parametrize("mode", ["causal", "prefix"])
+def test_monitor_a_file_prints_each_segment_and_writes_jsonl(checkpoint, video, lite0, mode,
                                                               small_backbone, tmp_path, capsys):
     log = tmp_path / "events.jsonl"
     assert main(["monitor", str(video), "--task", "mutex", "--ckpt", str(checkpoint),
-                 "--jsonl", str(log), "--threshold", "0.01"]) == 0
+                 "--jsonl", str(log), "--threshold", "0.01", "--mode", mode]) == 0
     out = capsys.readouterr().out.splitlines()
     records = [json.loads(line) for line in log.read_text().splitlines()]
     segments = [r for r in records if r["event"] == "segment"]
@@ -253,9 +255,48 @@ def test_monitor_a_file_prints_each_segment_and_writes_jsonl(checkpoint, video, 
     assert any(line.startswith("ALARM raised at 0.00 s") for line in out)
     assert records[-1]["frames"] == N_FRAMES and "end of stream" in out[-1]
     assert segments[-1]["end_s"] == pytest.approx(N_FRAMES / 8)
-    expected = expected_prefix_probabilities(load(checkpoint),
-                                             lite0.extract_video(video))
-    np.testing.assert_allclose([s["probability"] for s in segments], expected, atol=1e-5)
+    # the online scores of the recorded video, each segment as it was emitted, against the
+    # model on the offline cache's features: re-run on every prefix, and in its causal mode
+    module, offline = load(checkpoint), lite0.extract_video(video)
+    online = [s["probability"] for s in segments]
+    np.testing.assert_allclose(online, expected_prefix_probabilities(module, offline), atol=1e-5)
+    np.testing.assert_allclose(online, module.score_causal(LoadedVideo("v", -1, offline)),
+                               atol=1e-5)
+
+
+def test_the_alarm_is_chosen_on_validation_and_stored_in_the_checkpoint(checkpoint):
+    from test_data import BACKBONE, ENCODER
+
+    from timid.data import load_training_data
+
+    module = load(checkpoint)
+    alarm = module.alarm
+    assert alarm["chosen_on"] == "validation" and (alarm["hysteresis"], alarm["fall"]) == (0.1, 2)
+    # by hand: with rise 1 a video alarms iff its highest causal probability reaches the
+    # threshold; the stored one has the best Youden's J on the 0.01 grid
+    val = load_training_data("synth", "mutex", BACKBONE, ENCODER, checkpoint.parents[2], 0).val
+    peaks = np.array([module.score_causal(item).max() for item in val])
+    labels = np.array([item.label for item in val])
+
+    def youden(threshold):
+        fired = peaks >= threshold
+        return fired[labels == 1].mean() - fired[labels == 0].mean()
+
+    grid = np.round(np.arange(0.01, 1.0, 0.01), 2)
+    assert youden(alarm["threshold"]) == pytest.approx(max(youden(t) for t in grid))
+    assert alarm["videos"] == len(val) and 0 < alarm["threshold"] < 1
+
+
+def test_the_monitor_uses_the_stored_alarm_unless_given_one(checkpoint):
+    from timid.monitor.session import alarm_for
+
+    module = load(checkpoint)
+    alarm, notes = alarm_for(module)
+    assert alarm.threshold == module.alarm["threshold"] and notes == ()
+    assert alarm_for(module, threshold=0.9, fall=5)[0] == Alarm(0.9, 0.1, 1, 5)
+    module.alarm = None  # a checkpoint written before alarms were stored
+    alarm, notes = alarm_for(module)
+    assert alarm == Alarm(0.5, 0.1, 1, 2) and "no alarm chosen on validation" in notes[0]
 
 
 def test_monitor_raw_frames_on_stdin(checkpoint, video, small_backbone, monkeypatch, capsys):

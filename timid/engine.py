@@ -4,7 +4,8 @@ The engine knows models only through :mod:`timid.models` (the registry) and the
 :class:`timid.models.base.MistakeModel` interface. :func:`train` loads a dataset's
 splits for a task, gives a ``one_class`` model its normal training videos only,
 fits with Lightning's Trainer (``zero_shot`` models skip the fit), keeps the
-checkpoint the model chooses on validation and tests it. Runs go to
+checkpoint the model chooses on validation, stores in it the monitor's alarm
+chosen on the validation videos, and tests it. Runs go to
 ``<runs>/<dataset>/<task>/<model>/<variant>/seed<k>``: ``checkpoints/`` (``best.ckpt``
 and ``last.ckpt``, written by :func:`checkpoint_callbacks`, the one place that
 saves them), ``logs/`` (CSV) and ``metrics.json``. :func:`load` reads which model a
@@ -201,6 +202,8 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
             trainer.fit(module, datamodule=datamodule, ckpt_path=last if last.exists() else None)
     best = Path(checkpoints.best_model_path or last)
     final = out_dir / best.relative_to(run_dir)  # where it stays once a replacement is in place
+    if trainer.is_global_zero:
+        store_validation_alarm(best, data.val)
     if not trainer.is_global_zero or not test:
         return TrainResult(out_dir, final)
     metrics = evaluate_tests(load(best), data.tests)[0]
@@ -208,6 +211,19 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
         "checkpoint": str(final), "model": model, "variant": variant, "task": task,
         "dataset": dataset, "seed": seed, "test": metrics})
     return TrainResult(out_dir, final, metrics)
+
+
+def store_validation_alarm(best: Path, validation: list) -> None:
+    """The monitor's alarm chosen on the validation videos, stored in the kept checkpoint
+    (features models whose validation split has both classes; :mod:`timid.monitor.validation`)."""
+    from timid.monitor.validation import choose_alarm, store_alarm
+
+    module = load(best)
+    if module.inputs != "features":
+        return
+    settings = choose_alarm(module, [LoadedVideo.of(item) for item in validation])
+    if settings is not None:
+        store_alarm(best, settings)
 
 
 def load(ckpt: str | os.PathLike, model: str | None = None,

@@ -12,6 +12,7 @@ lines. Ctrl-C, the end of the source or a broken source end with a summary.
 from __future__ import annotations
 
 from timid.commands import positive_int, probability
+from timid.monitor.scoring import SCORERS
 
 HELP = "score a live video segment by segment and raise an alarm on a mistake"
 
@@ -23,10 +24,15 @@ def add_arguments(parser) -> None:
     parser.add_argument("--jsonl", default=None, metavar="FILE", help="also write events here")
     parser.add_argument("--threshold", type=probability, default=None,
                         help="alarm threshold (default: the checkpoint's, chosen on validation)")
-    parser.add_argument("--hysteresis", type=probability, default=0.1,
-                        help="the alarm clears below threshold - hysteresis (default 0.1)")
-    parser.add_argument("--fall", type=positive_int, default=2, metavar="N",
-                        help="segments below that level before the alarm clears (default 2)")
+    parser.add_argument("--hysteresis", type=probability, default=None,
+                        help="the alarm clears below threshold - hysteresis (default: the "
+                             "checkpoint's, else 0.1)")
+    parser.add_argument("--fall", type=positive_int, default=None, metavar="N",
+                        help="segments below that level before the alarm clears (default: the "
+                             "checkpoint's, else 2)")
+    parser.add_argument("--mode", default="causal", choices=tuple(SCORERS),
+                        help="causal: the model's causal mode, the past's keys and values cached "
+                             "(default); prefix: the whole model re-run on every prefix")
     parser.add_argument("--fps", type=float, default=None,
                         help="frame rate when the source does not report one")
     parser.add_argument("--size", default=None, metavar="WxH", help="frame size of raw stdin frames")
@@ -48,9 +54,10 @@ def run(args) -> int:
     previous = torch.get_num_threads()
     torch.set_num_threads(args.threads)
     try:
-        session = open_session(args.ckpt, args.task, args.source, threshold=args.threshold,
-                               hysteresis=args.hysteresis, fall=args.fall, fps=args.fps,
-                               size=args.size, pixel_format=args.pixel_format)
+        session = open_session(args.ckpt, args.task, args.source, mode=args.mode,
+                               threshold=args.threshold, hysteresis=args.hysteresis,
+                               fall=args.fall, fps=args.fps, size=args.size,
+                               pixel_format=args.pixel_format)
         summary = session.run(jsonl=args.jsonl, quiet=args.quiet)
     finally:
         torch.set_num_threads(previous)

@@ -19,6 +19,9 @@ import numpy as np
 from timid.features.segments import SEGMENT_LENGTH, segment_labels
 
 DEFAULT_THRESHOLD = 0.5
+#: The alarm of a checkpoint that stores none; hysteresis, rise and fall are also the defaults
+#: with which a threshold is chosen on validation.
+DEFAULT_SETTINGS = {"threshold": DEFAULT_THRESHOLD, "hysteresis": 0.1, "rise": 1, "fall": 2}
 THRESHOLD_GRID = np.round(np.arange(0.01, 1.0, 0.01), 2)
 
 
@@ -77,6 +80,12 @@ def choose_threshold(videos: list[tuple[int, np.ndarray]], *, hysteresis: float 
     return float(THRESHOLD_GRID[best[len(best) // 2]])
 
 
+def onset(frame_labels, length: int = SEGMENT_LENGTH) -> int | None:
+    """The ground-truth onset: the first segment whose frame-label majority is a mistake."""
+    positive = np.flatnonzero(segment_labels(frame_labels, length))
+    return int(positive[0]) if len(positive) else None
+
+
 def onset_statistics(videos: list[tuple[int, np.ndarray, np.ndarray]], alarm: Alarm, fps: float,
                      length: int = SEGMENT_LENGTH) -> dict[str, float | int | None]:
     """Alarm timing on ``(label, segment probabilities, frame labels)`` videos.
@@ -93,14 +102,14 @@ def onset_statistics(videos: list[tuple[int, np.ndarray, np.ndarray]], alarm: Al
             normals += 1
             false_alarms += first is not None
             continue
-        positive = np.flatnonzero(segment_labels(frame_labels, length))
-        if not len(positive):
+        start = onset(frame_labels, length)
+        if start is None:
             continue
         mistakes += 1
         if first is None:
             missed += 1
         else:
-            delays.append(first - int(positive[0]))
+            delays.append(first - start)
     delays_arr = np.asarray(delays, dtype=float)
     median = float(np.median(delays_arr)) if len(delays) else None
     return {
