@@ -21,8 +21,8 @@ class CausalScorer:
 
     name = "causal"
 
-    def __init__(self, module) -> None:
-        self.stream = module.causal_stream()
+    def __init__(self, module, task: str = "") -> None:
+        self.stream = module.causal_stream(task)
         if self.stream is None:
             raise TimidError(f"model {module.name!r} has no causal mode; use --mode prefix")
 
@@ -35,15 +35,15 @@ class PrefixScorer:
 
     name = "prefix"
 
-    def __init__(self, module) -> None:
-        self.module = module
+    def __init__(self, module, task: str = "") -> None:
+        self.module, self.task = module, task
         self.vectors: list[np.ndarray] = []
 
     def push(self, vector: np.ndarray) -> float:
         from timid.data import LoadedVideo  # not at import: the CLI's --help loads no torch
 
         self.vectors.append(np.asarray(vector, dtype=np.float32))
-        prefix = LoadedVideo("stream", -1, np.stack(self.vectors, axis=-2))
+        prefix = LoadedVideo("stream", -1, np.stack(self.vectors, axis=-2), task=self.task)
         return float(self.module.score_video(prefix)[-1])
 
 

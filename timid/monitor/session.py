@@ -87,7 +87,7 @@ def open_session(ckpt: str | os.PathLike, task: str, source: str, *, mode: str =
     meta = module.feature_meta
     if module.inputs != "features" or not meta.get("backbone"):
         raise TimidError(f"{ckpt}: the checkpoint does not name its feature backbone")
-    scorer = SCORERS[mode](module)
+    scorer = SCORERS[mode](module, task)
     encoder = SegmentEncoder(backbone_from_metadata(meta))
     alarm, notes = alarm_for(module, threshold=threshold, hysteresis=hysteresis, fall=fall)
     frames = open_source(source, fps=fps, size=size, pixel_format=pixel_format, **source_options)
