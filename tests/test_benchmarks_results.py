@@ -57,3 +57,27 @@ def test_targets_are_judged_in_their_direction_and_the_page_shows_them():
     assert "not measured" in page and "![scaling](images/scaling.png)" in page
     assert "test cpu, 2 cores" in page
 
+
+
+def test_scaling_figure_draws_each_mode_with_its_fit_and_crossover():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from timid.viz.performance import plot_inference_scaling
+
+    lengths = [16, 64, 256, 1024, 4096]
+    modes = {}
+    for mode, (a, b) in {"full": (1e-4, 1e-7), "stream": (1e-3, 0.0)}.items():
+        seconds = [a * t + b * t * t for t in lengths]
+        modes[mode] = {"lengths": lengths, "seconds": seconds, "fit": fit_scaling(lengths, seconds)}
+    ax = plot_inference_scaling({"modes": modes}).axes[0]
+    assert len(ax.get_legend().get_texts()) == 2
+    # points and fitted curve per mode, one dotted crossover line (the full mode's, at T = 1000)
+    crossings = [line for line in ax.get_lines() if line.get_linestyle() == ":"]
+    assert len(crossings) == 1 and crossings[0].get_xdata()[0] == pytest.approx(1000)
+    fitted = [line for line in ax.get_lines() if line.get_linestyle() == "-"][0]
+    np.testing.assert_allclose(fitted.get_ydata()[-1], 1e-4 * 4096 + 1e-7 * 4096 ** 2, rtol=1e-6)
+    page = render_page({"sections": {"scaling": {f"{m}_{k}": v for m, r in modes.items()
+                                                 for k, v in r["fit"].items()}}})
+    assert "overtakes the linear one at about 1,000 segments" in page
+    assert "stream: time grows as T^1.00" in page and "dominates throughout" in page

@@ -180,8 +180,13 @@ def render_page(results: dict[str, Any], figure: str | None = None) -> str:
         lines.append("")
     scaling = results.get("sections", {}).get("scaling", {})
     if figure or scaling:
-        lines += ["## How inference cost grows with video length", ""]
-        for mode in ("full", "causal", "prefix"):
+        lines += ["## How inference cost grows with video length", "",
+                  "TIMID at the default profile's sizes on one thread: `full` scores the whole "
+                  "video in one pass, `causal` is its causal mode in one pass, `stream` feeds "
+                  "the causal mode one segment at a time with the past's keys and values cached "
+                  "(what `timid monitor` does), `prefix` re-runs the full model on every prefix "
+                  "(measured up to 512 segments).", ""]
+        for mode in ("full", "causal", "stream", "prefix"):
             if f"{mode}_exponent" not in scaling:
                 continue
             crossover = scaling.get(f"{mode}_crossover")

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+import torch
 
+from timid.benchmarks import PAPER_TEST_SET_SECONDS, record
 from timid.engine import score_items
 from timid.features.segments import num_segments
 from timid.models.timid.config import TIMIDConfig
@@ -60,4 +62,8 @@ def test_default_test_set_inference_time():
     score_items(module, items[:2])  # warm-up
     _, seconds = min((score_items(module, items) for _ in range(3)), key=lambda r: r[1])
     print(f"\n{len(items)} videos x {items[0].features.shape[1]} segments: {seconds:.3f} s")
+    record("inference", {"videos": len(items), "segments_per_video": items[0].features.shape[1],
+                         "timid_seconds": seconds, "paper_timid_seconds": PAPER_TEST_SET_SECONDS,
+                         "timid_over_paper": seconds / PAPER_TEST_SET_SECONDS,
+                         "threads": torch.get_num_threads()})
     assert seconds <= TARGET_SECONDS
