@@ -26,7 +26,13 @@ instead of the engine knowing it:
   monitoring; by default the model re-run on every prefix) and :meth:`causal_stream`
   a model's own step-by-step causal mode, when it has one.
 
-The training and validation steps, loss and optimiser are the model's own. The
+The training step, loss and optimiser are the model's own. A features model
+that keeps its training ``recipe`` (``epochs``, ``batch_size``, ``max_seqlen``,
+``select``) gets the Trainer and loader arguments and the checkpoint choice from
+it, and shares one way of scoring: its :meth:`crop_scores` of a video's crops
+are averaged (:meth:`fused_scores`), then mapped to probabilities
+(:meth:`calibrate`) by :meth:`score_video`; the default :meth:`validation_step`
+scores a weakly supervised model's validation videos the same way. The
 checkpoint holds what prediction needs: the model name (``checkpoint["timid_model"]``),
 and in ``hparams`` the task, dataset, variant and feature metadata; the prompt
 features and feature statistics are buffers (:meth:`register_data_buffers`). The
@@ -46,6 +52,7 @@ import torch
 
 from timid.errors import TimidError
 
+VAL_BCE = "val/bce"  # the default validation's loss, which chooses the checkpoint
 LEARNING_TYPES = ("weak", "one_class", "zero_shot")
 INPUTS = ("features", "frames")
 CHECKPOINT_KEY = "timid_model"
@@ -66,6 +73,7 @@ class MistakeModel(L.LightningModule):
     inputs: ClassVar[str] = "features"
     multi_task: ClassVar[bool] = False
     alarm: dict[str, Any] | None = None  # the checkpoint's alarm settings, when it has them
+    recipe: Any = None  # a features model's training recipe (see the module docstring)
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -98,21 +106,36 @@ class MistakeModel(L.LightningModule):
 
     # -- what the engine asks -------------------------------------------------------------------
     def trainer_arguments(self) -> dict[str, Any]:
-        """Overrides of the Trainer's arguments (e.g. ``max_epochs``, ``gradient_clip_val``)."""
-        return {}
+        """Overrides of the Trainer's arguments (e.g. ``max_epochs``, ``gradient_clip_val``):
+        the recipe's ``epochs``, if there is a recipe."""
+        return {} if self.recipe is None else {"max_epochs": self.recipe.epochs}
 
     def loader_arguments(self) -> dict[str, Any]:
-        """``batch_size`` of the training loader and ``max_seqlen`` (longer videos are binned)."""
-        return {"batch_size": 1, "max_seqlen": None}
+        """``batch_size`` of the training loader and ``max_seqlen`` (longer videos are binned):
+        the recipe's, if there is one."""
+        if self.recipe is None:
+            return {"batch_size": 1, "max_seqlen": None}
+        return {"batch_size": self.recipe.batch_size, "max_seqlen": self.recipe.max_seqlen}
 
     def checkpoint_monitor(self) -> tuple[str, str] | None:
         """``(logged metric, "min"|"max")`` choosing the kept checkpoint on validation;
-        ``None`` keeps the last epoch."""
-        return None
+        ``None`` keeps the last epoch. By default the lowest ``val/bce`` when the recipe
+        selects ``"best"``."""
+        return (VAL_BCE, "min") if self.recipe is not None and self.recipe.select == "best" else None
 
-    def score_video(self, item) -> np.ndarray:
-        """Mistake probability of each segment ``(T,)`` of one video item, in [0, 1]."""
-        raise NotImplementedError
+    @torch.no_grad()
+    def score_video(self, item, **options: Any) -> np.ndarray:
+        """Mistake probability of each segment ``(T,)`` of one video item, in [0, 1].
+
+        A features model: its crops' :meth:`crop_scores` averaged, then :meth:`calibrate`
+        (``options`` go to :meth:`crop_scores`, e.g. TIMID's ``causal``).
+        """
+        from timid.data import item_task
+
+        self.eval()
+        features, lengths = self.video_crops(item, self.feature_dim)
+        return self.calibrate(self.fused_scores(features, lengths, item_task(item),
+                                                **options)).cpu().numpy()
 
     def score_causal(self, item) -> np.ndarray:
         """Each segment's probability from the segments up to it (what a live monitor can
@@ -133,6 +156,39 @@ class MistakeModel(L.LightningModule):
         its ``(D,)`` or ``(C, D)`` features, equal to :meth:`score_causal`; ``None``: no such
         mode."""
         return None
+
+    # -- scoring a features model ---------------------------------------------------------------
+    def crop_scores(self, features: torch.Tensor, lengths: torch.Tensor, task: str = "",
+                    **options: Any) -> torch.Tensor:
+        """Segment scores ``(C, T)`` of one video's crops ``(C, T, D)`` (raw features);
+        ``task``: the video's task, which a ``multi_task`` model reads ("" when not known)."""
+        raise NotImplementedError
+
+    def fused_scores(self, features: torch.Tensor, lengths: torch.Tensor, task: str = "",
+                     **options: Any) -> torch.Tensor:
+        """:meth:`crop_scores` averaged over the crops: ``(T,)``, as test and validation fuse them."""
+        return self.crop_scores(features, lengths, task, **options).mean(0)
+
+    def calibrate(self, scores: torch.Tensor) -> torch.Tensor:
+        """Fused segment scores ``(T,)`` as mistake probabilities: as they are by default."""
+        return scores
+
+    def validation_bce(self, probabilities: torch.Tensor, lengths: torch.Tensor,
+                       labels: torch.Tensor) -> torch.Tensor:
+        """The model's MIL BCE of ``(B, T)`` segment probabilities against the video labels."""
+        raise NotImplementedError
+
+    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
+        """A weakly supervised features model's validation of one video, scored as test scores
+        it (:meth:`fused_scores`): logs its :meth:`validation_bce` as ``val/bce`` and the
+        video-level ROC-AUC of the highest segment probability as ``val/video_auc``
+        (``self.val_auc``, a :class:`torchmetrics.classification.BinaryAUROC` the model makes)."""
+        task = (batch.get("tasks") or [""])[0]
+        probabilities = self.fused_scores(batch["features"], batch["lengths"], task)[None]
+        bce = self.validation_bce(probabilities, batch["lengths"][:1], batch["labels"])
+        self.log(VAL_BCE, bce, on_epoch=True, batch_size=1, prog_bar=True, sync_dist=True)
+        self.val_auc.update(probabilities.amax(1), batch["labels"])
+        self.log("val/video_auc", self.val_auc, on_epoch=True, batch_size=1)
 
     # -- shared helpers -------------------------------------------------------------------------
     @property
@@ -161,6 +217,11 @@ class MistakeModel(L.LightningModule):
         self.register_buffer("feature_mean", torch.as_tensor(np.asarray(mean, dtype=np.float32)))
         self.register_buffer("feature_std", torch.as_tensor(np.asarray(std, dtype=np.float32)))
 
+    @property
+    def feature_dim(self) -> int:
+        """``D`` of the features the model reads (the size of its ``feature_mean`` buffer)."""
+        return int(self.feature_mean.shape[0])
+
     def standardise(self, features: torch.Tensor) -> torch.Tensor:
         """``(x - mean) / std`` with the training-split statistics."""
         return (features - self.feature_mean) / self.feature_std
@@ -179,6 +240,13 @@ class MistakeModel(L.LightningModule):
         """:meth:`video_features` as a batch of its crops: ``(C, T, D)`` and lengths ``(C,)``."""
         features = self.video_features(item, dim)
         return features, torch.full((features.shape[0],), features.shape[1], device=self.device)
+
+    def log_losses(self, losses: dict[str, torch.Tensor], batch_size: int) -> torch.Tensor:
+        """Log each term as ``train/<name>``, per epoch (``loss`` on the progress bar); ``losses["loss"]``."""
+        for name, value in losses.items():
+            self.log(f"train/{name}", value, on_step=False, on_epoch=True, batch_size=batch_size,
+                     prog_bar=name == "loss", sync_dist=True)
+        return losses["loss"]
 
     @staticmethod
     def adam_cosine(parameters, lr: float, epochs: int) -> dict[str, Any]:

@@ -59,12 +59,6 @@ class LSTMAEModule(MistakeModel):
         return cls(config, settings, task=data.task, dataset=data.dataset, variant=variant,
                    feature_meta=data.feature_meta, feature_stats=feature_statistics(data.train))
 
-    def trainer_arguments(self) -> dict[str, Any]:
-        return {"max_epochs": self.recipe.epochs}
-
-    def loader_arguments(self) -> dict[str, Any]:
-        return {"batch_size": self.recipe.batch_size, "max_seqlen": self.recipe.max_seqlen}
-
     def checkpoint_monitor(self) -> tuple[str, str]:
         return MONITOR, "min"
 
@@ -73,17 +67,28 @@ class LSTMAEModule(MistakeModel):
         features = self.standardise(features)
         return reconstruction_error(features, self.model(features, lengths), lengths)
 
+    def crop_scores(self, features: torch.Tensor, lengths: torch.Tensor,
+                    task: str = "") -> torch.Tensor:
+        """Each crop's reconstruction errors; :meth:`calibrate` maps their mean."""
+        return self.errors(features, lengths)
+
+    def calibrate(self, scores: torch.Tensor) -> torch.Tensor:
+        """The crop-averaged errors as probabilities, by the calibration of the normal validation videos."""
+        if torch.isnan(self.calibration).any():
+            raise TimidError("this LSTM auto-encoder was never calibrated (no validation epoch "
+                             "ran before its checkpoint)")
+        mu, sigma = self.calibration.tolist()
+        return ErrorCalibration(mu, sigma).probability(scores)
+
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
         errors = self.errors(batch["features"], batch["lengths"])
         loss = errors.sum() / batch["lengths"].sum()
-        self.log("train/loss", loss, on_step=False, on_epoch=True, batch_size=len(batch["keys"]),
-                 prog_bar=True, sync_dist=True)
-        return loss
+        return self.log_losses({"loss": loss}, len(batch["keys"]))
 
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
         if int(batch["labels"][0]) != 0:
             return
-        errors = self.errors(batch["features"], batch["lengths"]).mean(0)  # crops averaged
+        errors = self.fused_scores(batch["features"], batch["lengths"])
         self._normal_errors.append(errors.detach().cpu())
         self.log(MONITOR, errors.mean(), on_epoch=True, batch_size=1, prog_bar=True,
                  sync_dist=True)
@@ -98,14 +103,3 @@ class LSTMAEModule(MistakeModel):
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.parameters(), lr=self.recipe.lr)
-
-    @torch.no_grad()
-    def score_video(self, item) -> np.ndarray:
-        """Calibrated reconstruction error of each segment ``(T,)``, crops averaged first."""
-        if torch.isnan(self.calibration).any():
-            raise TimidError("this LSTM auto-encoder was never calibrated (no validation epoch "
-                             "ran before its checkpoint)")
-        self.eval()
-        errors = self.errors(*self.video_crops(item, self.config.feature_dim)).mean(0)
-        mu, sigma = self.calibration.tolist()
-        return ErrorCalibration(mu, sigma).probability(errors).cpu().numpy()

@@ -24,7 +24,6 @@ from timid.models.base import MistakeModel, settings_fields
 from timid.models.pel4vad.config import PEL4VADConfig, PEL4VADNetwork, PEL4VADSettings
 from timid.models.pel4vad.torch_model import PEL4VAD, mil_bce, prompt_alignment_loss, smooth_scores
 
-MONITOR = "val/bce"
 SELECTIONS = ("best", "last")
 
 
@@ -65,17 +64,17 @@ class PEL4VADModule(MistakeModel):
                    feature_meta=data.feature_meta, prompts=data.prompts,
                    feature_stats=feature_statistics(data.train))
 
-    def trainer_arguments(self) -> dict[str, Any]:
-        return {"max_epochs": self.recipe.epochs}
-
-    def loader_arguments(self) -> dict[str, Any]:
-        return {"batch_size": self.recipe.batch_size, "max_seqlen": self.recipe.max_seqlen}
-
-    def checkpoint_monitor(self) -> tuple[str, str] | None:
-        return (MONITOR, "min") if self.recipe.select == "best" else None
-
     def forward(self, features: torch.Tensor, lengths: torch.Tensor):
         return self.model(self.standardise(features), lengths)
+
+    def crop_scores(self, features: torch.Tensor, lengths: torch.Tensor,
+                    task: str = "") -> torch.Tensor:
+        """Each crop's segment probabilities."""
+        return self(features, lengths).probabilities
+
+    def calibrate(self, scores: torch.Tensor) -> torch.Tensor:
+        """The crop-averaged probabilities smoothed as configured (:func:`.torch_model.smooth_scores`)."""
+        return smooth_scores(scores, self.config.kappa, self.config.smoothing)
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
         lengths, labels = batch["lengths"], batch["labels"]
@@ -83,26 +82,11 @@ class PEL4VADModule(MistakeModel):
         mil = mil_bce(out.probabilities, lengths, labels)
         kl = prompt_alignment_loss(self.model, out, lengths, labels, self.prompts)
         loss = mil + self.recipe.alignment_weight * kl
-        size = len(batch["keys"])
-        for name, value in {"loss": loss, "mil": mil, "kl": kl}.items():
-            self.log(f"train/{name}", value, on_step=False, on_epoch=True, batch_size=size,
-                     prog_bar=name == "loss", sync_dist=True)
-        return loss
+        return self.log_losses({"loss": loss, "mil": mil, "kl": kl}, len(batch["keys"]))
 
-    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
-        probabilities = self(batch["features"], batch["lengths"]).probabilities.mean(0)[None]
-        bce = mil_bce(probabilities, batch["lengths"][:1], batch["labels"])
-        self.log(MONITOR, bce, on_epoch=True, batch_size=1, prog_bar=True, sync_dist=True)
-        self.val_auc.update(probabilities.amax(1), batch["labels"])
-        self.log("val/video_auc", self.val_auc, on_epoch=True, batch_size=1)
+    def validation_bce(self, probabilities: torch.Tensor, lengths: torch.Tensor,
+                       labels: torch.Tensor) -> torch.Tensor:
+        return mil_bce(probabilities, lengths, labels)
 
     def configure_optimizers(self):
         return self.adam_cosine(self.parameters(), self.recipe.lr, self.recipe.epochs)
-
-    @torch.no_grad()
-    def score_video(self, item) -> np.ndarray:
-        """Segment probabilities ``(T,)``: crops averaged, then smoothed as configured."""
-        self.eval()
-        probabilities = self(*self.video_crops(item, self.config.feature_dim)).probabilities.mean(0)
-        return smooth_scores(probabilities, self.config.kappa,
-                             self.config.smoothing).cpu().numpy()

@@ -2,8 +2,9 @@
 
 Trained with video labels only (MIL BCE + contrastive, :mod:`.loss`); Adam with a
 cosine schedule. Validation scores every video as test does (crop probabilities
-averaged, :func:`fuse_crops`), logs the MIL BCE of those probabilities as
-``val/bce`` and the video-level ROC-AUC as ``val/video_auc``; the checkpoint kept
+averaged, :meth:`~timid.models.base.MistakeModel.fused_scores`), logs the MIL BCE of
+those probabilities as ``val/bce`` and the video-level ROC-AUC as ``val/video_auc``
+(:meth:`~timid.models.base.MistakeModel.validation_step`); the checkpoint kept
 is the one with the lowest ``val/bce`` (``select="best"``) or the last epoch
 (``select="last"``), never chosen on test. Input features are standardised per
 dimension with training-split statistics (:func:`timid.data.feature_statistics`).
@@ -23,19 +24,12 @@ import torch
 from torch.nn import functional as F
 from torchmetrics.classification import BinaryAUROC
 
-from timid.data import TrainingData, feature_statistics, item_task
+from timid.data import TrainingData, feature_statistics
 from timid.errors import TimidError
 from timid.models.base import MistakeModel, settings_fields
 from timid.models.timid.config import Recipe, TIMIDConfig, TIMIDNetwork, TIMIDSettings, variant_config
 from timid.models.timid.loss import TIMIDLoss, mil_pool
 from timid.models.timid.torch_model import TIMID
-
-MONITOR = "val/bce"
-
-
-def fuse_crops(logits: torch.Tensor) -> torch.Tensor:
-    """``(C, T)`` crop logits -> ``(T,)`` probabilities: the mean of the crops' sigmoids."""
-    return torch.sigmoid(logits).mean(0)
 
 
 def _as(cls, value):
@@ -101,16 +95,6 @@ class TIMIDModule(MistakeModel):
         """The :data:`~timid.models.timid.config.VARIANTS_CONFIG` entry of ``variant``'s network."""
         return variant
 
-    # -- the engine's questions -----------------------------------------------------------------
-    def trainer_arguments(self) -> dict[str, Any]:
-        return {"max_epochs": self.recipe.epochs}
-
-    def loader_arguments(self) -> dict[str, Any]:
-        return {"batch_size": self.recipe.batch_size, "max_seqlen": self.recipe.max_seqlen}
-
-    def checkpoint_monitor(self) -> tuple[str, str] | None:
-        return (MONITOR, "min") if self.recipe.select == "best" else None
-
     # -- network, steps, optimiser --------------------------------------------------------------
     def prompts_for(self, tasks: list[str] | None) -> torch.Tensor:
         """The prompt pairs of videos of ``tasks``: ``(B, 2, D_text)`` for a model of several
@@ -136,40 +120,26 @@ class TIMIDModule(MistakeModel):
         return self.model(self.standardise(features), lengths,
                           self.prompts if prompts is None else prompts, causal=causal)
 
+    def crop_scores(self, features: torch.Tensor, lengths: torch.Tensor, task: str = "",
+                    causal: bool = False) -> torch.Tensor:
+        """Each crop's segment probabilities ``sigmoid(S)``, read with the prompts of the video's
+        ``task``; :meth:`fused_scores` averages them. ``causal``: TIMID's causal mode, each
+        segment from its past."""
+        return torch.sigmoid(self(features, lengths, self.video_prompts(task), causal=causal).logits)
+
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
         out = self(batch["features"], batch["lengths"], self.prompts_for(batch.get("tasks")))
         losses = self.criterion(out.logits, out.features, batch["lengths"], batch["labels"])
-        size = len(batch["keys"])
-        for name, value in losses.items():
-            self.log(f"train/{name}", value, on_step=False, on_epoch=True, batch_size=size,
-                     prog_bar=name == "loss", sync_dist=True)
-        return losses["loss"]
+        return self.log_losses(losses, len(batch["keys"]))
 
-    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
-        prompts = self.prompts_for(batch.get("tasks"))
-        if prompts.dim() == 3:  # one video: its pair, shared by its crops
-            prompts = prompts[0]
-        probabilities = fuse_crops(self(batch["features"], batch["lengths"], prompts).logits)[None]
-        pooled = mil_pool(probabilities, batch["lengths"][:1], batch["labels"])
-        bce = F.binary_cross_entropy(pooled.clamp(1e-7, 1 - 1e-7), batch["labels"].float())
-        self.log(MONITOR, bce, on_epoch=True, batch_size=1, prog_bar=True, sync_dist=True)
-        self.val_auc.update(probabilities.amax(1), batch["labels"])
-        self.log("val/video_auc", self.val_auc, on_epoch=True, batch_size=1)
+    def validation_bce(self, probabilities: torch.Tensor, lengths: torch.Tensor,
+                       labels: torch.Tensor) -> torch.Tensor:
+        """BCE of the probabilities pooled by TIMID's MIL rule (:func:`.loss.mil_pool`)."""
+        pooled = mil_pool(probabilities, lengths, labels)
+        return F.binary_cross_entropy(pooled.clamp(1e-7, 1 - 1e-7), labels.float())
 
     def configure_optimizers(self):
-        optimizer = torch.optim.Adam(self.parameters(), lr=self.recipe.lr)
-        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer,
-                                                              T_max=max(1, self.recipe.epochs))
-        return {"optimizer": optimizer, "lr_scheduler": schedule}
-
-    @torch.no_grad()
-    def score_video(self, item, causal: bool = False) -> np.ndarray:
-        """Segment mistake probabilities ``(T,)`` of one video, its crops fused by
-        :func:`fuse_crops`; ``causal``: TIMID's causal mode, each segment from its past."""
-        features, lengths = self.video_crops(item, self.config.feature_dim)
-        self.eval()
-        prompts = self.video_prompts(item_task(item))
-        return fuse_crops(self(features, lengths, prompts, causal=causal).logits).cpu().numpy()
+        return self.adam_cosine(self.parameters(), self.recipe.lr, self.recipe.epochs)
 
     def score_causal(self, item) -> np.ndarray:
         return self.score_video(item, causal=True)
@@ -181,7 +151,7 @@ class TIMIDModule(MistakeModel):
 
 class TIMIDSegmentStream:
     """``push(vector)``: the next segment's probability from its ``(D,)`` or ``(C, D)``
-    features, standardised and its crops fused as :meth:`TIMIDModule.score_video` does."""
+    features, standardised and its crops' probabilities averaged as :meth:`TIMIDModule.score_video` does."""
 
     def __init__(self, module: TIMIDModule, prompts: torch.Tensor) -> None:
         self.module, self.stream = module, module.model.stream(prompts)
@@ -190,5 +160,5 @@ class TIMIDSegmentStream:
     def push(self, vector: np.ndarray) -> float:
         x = torch.as_tensor(np.asarray(vector, dtype=np.float32), device=self.module.device)
         logits = self.stream.push(self.module.standardise(x.reshape(-1, x.shape[-1])))
-        return float(fuse_crops(logits[:, None])[0])
+        return float(torch.sigmoid(logits[:, None]).mean(0)[0])  # crops fused as in crop_scores
 
