@@ -15,11 +15,9 @@ the inference time of the whole test set; :func:`predict` scores a video file.
 
 from __future__ import annotations
 
-import logging
 import os
 import time
-import warnings
-from contextlib import contextmanager, nullcontext
+from contextlib import nullcontext
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -49,6 +47,7 @@ from timid.models import get_model, get_spec
 from timid.models.base import CHECKPOINT_KEY, MistakeModel
 from timid.predict import DEFAULT_THRESHOLD, Prediction, mistake_intervals, video_fps
 from timid.profiles import get_profile
+from timid.quiet import quiet_lightning
 from timid.release import TEST_DOMAINS
 
 
@@ -58,23 +57,6 @@ class TrainResult:
     best_checkpoint: Path
     metrics: dict[str, dict[str, float]] = field(default_factory=dict)
     already_finished: bool = False  # ``resume`` found the run finished and did nothing
-
-
-@contextmanager
-def quiet_lightning(enabled: bool):
-    """Silence Lightning's start-up notes and a deprecation warning of its own (for notebooks)."""
-    if not enabled:
-        yield
-        return
-    logger = logging.getLogger("lightning.pytorch.utilities.rank_zero")
-    level = logger.level
-    logger.setLevel(logging.WARNING)
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\)")
-            yield
-    finally:
-        logger.setLevel(level)
 
 
 def default_out_dir(dataset: str, task: str, model: str, variant: str, seed: int) -> Path:

@@ -7,6 +7,8 @@ of its jobs to a JSON file that the caller gathers afterwards. Those files go
 to a hidden ``.timid-jobs-<pid>-*`` folder inside the caller's work folder
 (beside the outputs, not in the system's temporary folder); one left by a
 killed run is removed by the next. One process keeps its records in memory.
+The Trainer is only the runner here: its start-up notes are not shown
+(:func:`timid.quiet.quiet_lightning`); the progress bar is.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from torch.utils.data import DataLoader
 from timid.features.allocator import keep_freed_memory
 from timid.features.backbones import VideoBackbone
 from timid.io import atomic_write_json, read_json, running
+from timid.quiet import quiet_lightning
 
 JOBS_PREFIX = ".timid-jobs-"
 
@@ -93,7 +96,8 @@ def run_jobs(function: JobFunction, make_backbone: Callable[[], VideoBackbone],
     loader = DataLoader(jobs, batch_size=1, shuffle=False, collate_fn=_first)
     if devices == 1:
         runner = JobRunner(function, make_backbone, None, threads)
-        L.Trainer(**trainer_args).predict(runner, dataloaders=loader, return_predictions=False)
+        with quiet_lightning():
+            L.Trainer(**trainer_args).predict(runner, dataloaders=loader, return_predictions=False)
         return runner.records
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
@@ -102,8 +106,9 @@ def run_jobs(function: JobFunction, make_backbone: Callable[[], VideoBackbone],
     strategy = DDPStrategy(start_method="spawn", process_group_backend=backend)
     with tempfile.TemporaryDirectory(prefix=f"{JOBS_PREFIX}{os.getpid()}-", dir=workdir) as records_dir:
         runner = JobRunner(function, make_backbone, records_dir, threads)
-        L.Trainer(strategy=strategy, **trainer_args).predict(runner, dataloaders=loader,
-                                                             return_predictions=False)
+        with quiet_lightning():
+            L.Trainer(strategy=strategy, **trainer_args).predict(runner, dataloaders=loader,
+                                                                 return_predictions=False)
         records: list[dict[str, Any]] = []
         for shard in sorted(Path(records_dir).glob("rank*.json")):
             records += read_json(shard)
