@@ -40,10 +40,14 @@ def seeds(profile: str) -> list[int]:
     return list(range(get_profile(profile).experiments.seeds))
 
 
+#: Models shown in the comparison by one variant only (the others are their own ablations).
+MAIN_VARIANT = {"timid": "full", "timid_pseudo": "mixed"}
+
+
 def main_variants(model: str, variants: tuple[str, ...]) -> tuple[str, ...]:
-    """The rows of a model in the model comparison: TIMID's full model, every other model's
-    variants that are not TIMID ablations."""
-    return ("full",) if model == "timid" else variants
+    """The rows of a model in the model comparison: TIMID's full model, the normal-only
+    TIMID's mixed synthesis, every variant of the other models."""
+    return (MAIN_VARIANT[model],) if model in MAIN_VARIANT else variants
 
 
 def comparison(profile: str) -> tuple[list[Cell], pd.DataFrame]:

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 from timid.errors import TimidError
 from timid.models.qwen_vl.config import VARIANTS as QWEN_VARIANTS
 from timid.models.timid.config import VARIANTS as TIMID_VARIANTS
+from timid.models.timid_pseudo.config import VARIANTS as PSEUDO_VARIANTS
 
 if TYPE_CHECKING:
     from timid.models.base import MistakeModel
@@ -80,3 +81,6 @@ register("pel4vad", "timid.models.pel4vad.lightning_model:PEL4VADModule",
          summary="PEL4VAD (Pu et al. 2024, baseline iv), weakly supervised with video labels")
 register("qwen2_5_vl", "timid.models.qwen_vl.lightning_model:QwenVLModule", QWEN_VARIANTS,
          "Qwen2.5-VL (baselines ii, iii): zero-shot, or LoRA-fine-tuned on video labels")
+register("timid_pseudo", "timid.models.timid_pseudo.lightning_model:PseudoMistakeModule",
+         PSEUDO_VARIANTS, "TIMID from normal videos only: mistakes synthesised from them by "
+         "re-ordering or overlapping segments")
