@@ -20,6 +20,7 @@ parts:
       - file: book/notebooks/05_ablations
       - file: book/notebooks/06_baselines
       - file: book/notebooks/07_qualitative
+      - file: book/notebooks/09_multitask
   - caption: Results
     chapters:
       - file: book/notebooks/08_results

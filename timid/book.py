@@ -42,6 +42,7 @@ NOTEBOOKS: tuple[tuple[str, tuple[dict[str, Any], ...]], ...] = (
     ("05_ablations", ({},)),
     ("06_baselines", ({},)),
     ("07_qualitative", ({},)),
+    ("09_multitask", ({},)),
     ("08_results", ({},)),
     # The site's first pages run last: they show an execution scored by TIMID.
     ("00_walkthrough", ({},)),

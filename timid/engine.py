@@ -179,7 +179,7 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
         } | module.trainer_arguments()))
         if cls.variant_learning_type(variant) == "zero_shot":
             trainer.strategy.connect(module)
-            trainer.save_checkpoint(last)
+            trainer.save_checkpoint(last, weights_only=False)
         else:
             trainer.fit(module, datamodule=datamodule, ckpt_path=last if last.exists() else None)
     best = Path(checkpoints.best_model_path or last)

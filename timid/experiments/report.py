@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from timid.experiments.stats import mean_std, verdict
+from timid.experiments.stats import mean_std, verdict, versus_chance
 
 
 def versus(summary: pd.DataFrame, reference: tuple[str, str], metric: str = "F1",
@@ -63,14 +63,8 @@ def shuffled_control(summary: pd.DataFrame, plain: str, shuffled: str,
     out = []
     for key in b.index.intersection(a.index):
         x, y = a.loc[key], b.loc[key]
-        if y["n"] < 2:
-            versus_chance = "one seed"
-        elif abs(y["mean"] - chance) <= y["std"]:
-            versus_chance = "at chance"
-        else:
-            versus_chance = "above chance" if y["mean"] > chance else "below chance"
         out.append(dict(zip(keys, key)) | {
             "plain": mean_std(x["mean"], x["std"], int(x["n"]), digits=3),
             "shuffled": mean_std(y["mean"], y["std"], int(y["n"]), digits=3),
-            "plain vs shuffled": verdict(x, y), "shuffled vs chance": versus_chance})
+            "plain vs shuffled": verdict(x, y), "shuffled vs chance": versus_chance(y, chance)})
     return pd.DataFrame(out)

@@ -35,6 +35,16 @@ def verdict(a: pd.Series | dict, b: pd.Series | dict, higher_is_better: bool = T
     return WIN if (difference > 0) == higher_is_better else LOSS
 
 
+def versus_chance(a: pd.Series | dict, chance: float) -> str:
+    """``above chance``/``below chance`` when ``a``'s mean is farther from ``chance`` than its
+    std, ``at chance`` otherwise, ``one seed`` when there is no spread."""
+    if a["n"] < 2:
+        return ONE_SEED
+    if abs(a["mean"] - chance) <= a["std"]:
+        return "at chance"
+    return "above chance" if a["mean"] > chance else "below chance"
+
+
 def mean_std(mean: float, std: float, n: int, scale: float = 1.0, digits: int = 1) -> str:
     """``"71.2 ± 2.8"`` (or just the mean for one seed, ``"n/a"`` when missing)."""
     if mean is None or (isinstance(mean, float) and math.isnan(mean)):
