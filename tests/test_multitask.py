@@ -163,6 +163,10 @@ def test_cli_trains_leave_one_task_out_into_its_key(root, capsys):
     saved = json.loads((root / "cli" / "metrics.json").read_text())
     assert saved["task"] == "all-but-mutex" and set(saved["test"]) == {"sim/mutex",
                                                                        "shifted/mutex"}
+    again = main(["train", "--dataset", "synth", "--task", "all-but-mutex", "--profile", "tiny",
+                  "--backbone", BACKBONE, "--prompt-encoder", ENCODER, "--data-root", str(root),
+                  "--out", str(root / "cli"), "--resume"])
+    assert again == 0 and "already finished" in capsys.readouterr().out
     assert main(["train", "--task", "mutex", "--hold-out", "ordering", "--profile", "tiny",
                  "--data-root", str(root)]) == 2
     assert "not among the tasks of --task 'mutex'" in capsys.readouterr().err

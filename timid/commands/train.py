@@ -63,7 +63,10 @@ def run(args) -> int:
     from timid.engine import train
     from timid.io import check_writable_dir
 
-    task = tasksets.select(args.task, args.hold_out).key
+    # a run's own key (all-but-ordering) names the same selection as --task all --hold-out ordering
+    selection = tasksets.parse(args.task) if args.hold_out is None else \
+        tasksets.select(args.task, args.hold_out)
+    task = selection.key
     if args.out:
         check_writable_dir(args.out)  # before the work, not after
     result = train(args.dataset or args.profile, task, model=args.model,
