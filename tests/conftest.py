@@ -1,4 +1,5 @@
-"""Shared fixtures: the tiny end-to-end site is built once per test session."""
+"""Shared fixtures: the tiny end-to-end site is built once per test session; a TIMID
+checkpoint trained on synthetic features, once per test module that asks for it."""
 
 from __future__ import annotations
 
@@ -24,6 +25,21 @@ def tiny_site(tmp_path_factory) -> Path:
                             capture_output=True, text=True, env=env, timeout=1800)
     assert result.returncode == 0, f"reproduce failed:\n{result.stdout}\n{result.stderr[-4000:]}"
     return out
+
+
+@pytest.fixture(scope="module")
+def checkpoint(request, tmp_path_factory) -> Path:
+    """The best checkpoint of TIMID trained one epoch (tiny profile) on a synthetic mutex
+    feature tree of feature size ``CHECKPOINT_DIM`` (the test module's, 16 when it has none)."""
+    from test_data import make_feature_tree
+    from test_engine import TRAIN
+
+    from timid.engine import train
+
+    root = tmp_path_factory.mktemp("checkpoint")
+    make_feature_tree(root, dim=getattr(request.module, "CHECKPOINT_DIM", 16), text_dim=8)
+    return train("synth", "mutex", out=root / "run", data_root=root, epochs=1,
+                 **TRAIN).best_checkpoint
 
 
 # Property tests: no per-example deadline (two cores shared by many jobs make timings meaningless).

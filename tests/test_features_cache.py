@@ -16,9 +16,9 @@ from timid.errors import TimidError
 from timid.features.cache import (
     extract_dataset,
     extract_prompts,
-    load_features,
     load_prompt_features,
     metadata_path,
+    read_features,
     write_prompt_features,
 )
 from timid.features.prompts import get_prompt_encoder
@@ -44,9 +44,8 @@ def test_extracts_every_video_with_a_json_and_skips_on_rerun(tmp_path):
         meta = json.loads(metadata_path(_array(tmp_path, key)).read_text())
         assert meta["T"] == num_segments(40) and meta["n_frames"] == 40 and meta["fps"] == 8
         assert meta["dim"] == 2560 and meta["backbone"] == BACKBONE and meta["crops"] == 1
-        episode, view = key.split("__")
-        features = load_features("unit", BACKBONE, episode, view, tmp_path)
-        assert features.shape == (meta["T"], meta["dim"])
+        features = read_features(_array(tmp_path, key), BACKBONE)
+        assert features.shape == (1, meta["T"], meta["dim"])
     before = {k: _array(tmp_path, k).stat().st_mtime_ns for k in keys}
     again = extract_dataset("unit", CONFIG, root=tmp_path, progress=False)
     assert again["skipped"] == keys and again["extracted"] == []
@@ -104,15 +103,17 @@ def test_bad_videos_are_reported_skipped_and_never_written(tmp_path):
         assert not metadata_path(_array(tmp_path, key)).exists()
 
 
-def test_load_features_checks_the_json(tmp_path):
+def test_read_features_checks_the_json(tmp_path):
     make_dataset(tmp_path, episodes=1)
     extract_dataset("unit", CONFIG, root=tmp_path, progress=False)
     path = _array(tmp_path, "ep000__top")
+    with pytest.raises(TimidError, match="features of backbone 'efficientnet_lite0', not 'other'"):
+        read_features(path, "other")
     np.save(path, np.zeros((2, 2560), np.float32))
     with pytest.raises(TimidError, match=r"ep000__top.npy: 2 segments, expected \d+"):
-        load_features("unit", BACKBONE, "ep000", "top", tmp_path)
+        read_features(path, BACKBONE)
     with pytest.raises(FileNotFoundError, match="timid extract"):
-        load_features("unit", BACKBONE, "ep009", "top", tmp_path)
+        read_features(_array(tmp_path, "ep009__top"), BACKBONE)
 
 
 def test_missing_manifest_is_a_clear_error(tmp_path):

@@ -8,13 +8,11 @@ import json
 import cv2
 import numpy as np
 import pytest
-from test_data import make_feature_tree
-from test_engine import TRAIN
 from test_features_support import write_video
 
 from timid.cli import main
 from timid.data import LoadedVideo
-from timid.engine import load, train
+from timid.engine import load
 from timid.features import backbones
 from timid.features.backbones import get_backbone
 from timid.monitor.alarm import Alarm, choose_threshold, onset_statistics
@@ -24,6 +22,7 @@ from timid.monitor.stream import EventLog, monitor
 
 SMALL = dict(input_size=32, frames_per_segment=2, batch_size=16)
 N_FRAMES = 60  # 3 full segments + a tail of 12 frames (kept: 12 >= 8)
+CHECKPOINT_DIM = 2560  # the conftest checkpoint reads features of lite0's size, as the monitor encodes them
 
 
 @pytest.fixture(scope="module")
@@ -221,14 +220,6 @@ def test_interrupt_or_break_ends_with_a_summary_and_keeps_the_events(lite0, tmp_
 
 
 # --- the command ------------------------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    root = tmp_path_factory.mktemp("monitor-run")
-    make_feature_tree(root, dim=2560, text_dim=8)
-    return train("synth", "mutex", out=root / "run", data_root=root,
-                 epochs=1, **TRAIN).best_checkpoint
-
 
 @pytest.fixture
 def small_backbone(monkeypatch, lite0):

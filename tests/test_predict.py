@@ -10,12 +10,10 @@ import cv2
 import numpy as np
 import pandas as pd
 import pytest
-from test_data import make_feature_tree
-from test_engine import TRAIN
 
 from timid.cli import main
 from timid.data import LoadedVideo
-from timid.engine import load, train
+from timid.engine import load
 from timid.engine import predict as predict_video
 from timid.errors import TimidError
 from timid.features import backbones
@@ -44,14 +42,6 @@ class FakeBackbone:
             reader.n_frames += 1
         capture.release()
         return self.features
-
-
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    root = tmp_path_factory.mktemp("predict")
-    make_feature_tree(root, dim=16, text_dim=8)
-    return train("synth", "mutex", out=root / "run", data_root=root,
-                 epochs=1, **TRAIN).best_checkpoint
 
 
 @pytest.fixture

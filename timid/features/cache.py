@@ -7,8 +7,8 @@ video's fps, frame count, segment count ``T`` and sha256. An entry that passes
 unchanged, a finite float32 array of the size its JSON gives) is skipped; a bad
 one (unreadable JSON or array, wrong shape, NaN, another frame count, a changed
 video) is extracted again; a sound entry made with other settings is an error
-unless ``overwrite`` is set. :func:`read_features` reads
-features back for training. A video that fails
+unless ``overwrite`` is set. :func:`read_features`, the one reader of the cache,
+reads features back (training, figures). A video that fails
 to decode is reported in the summary and nothing is written for it. Extraction
 runs through Lightning's ``Trainer.predict``; with ``devices > 1`` each DDP rank
 (gloo on CPU) extracts and writes its own shard of the videos.
@@ -146,20 +146,6 @@ def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int
         "backbone_frames": sum(r["backbone_frames"] for r in done),
         "video_frames_per_second": video_frames / seconds if seconds > 0 and done else 0.0,
     }
-
-
-def load_features(dataset: str, backbone: str, episode: str, view: str, root=None) -> np.ndarray:
-    """A cached ``(T, D)`` / ``(C, T, D)`` array (as stored), checked against the JSON beside it."""
-    path = paths.feature_path(dataset, backbone, episode, view, root)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no features; run `timid extract --dataset {dataset} "
-                                f"--backbone {backbone}`")
-    meta = load_feature_metadata(metadata_path(path))
-    if meta["backbone"] != backbone:
-        raise TimidError(f"{metadata_path(path)}: features of backbone {meta['backbone']!r}, "
-                         f"not {backbone!r}")
-    array = check_feature_entry(path)
-    return array if int(meta.get("crops", 1)) != 1 else array[0]
 
 
 def read_metadata(array_path: Path) -> dict[str, Any]:

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from timid import paths
-from timid.features.cache import load_features
+from timid.features.cache import read_features
 from timid.features.segments import segment_labels
 from timid.manifest import load_manifest
 
@@ -22,10 +22,10 @@ def segment_table(dataset: str, backbone: str, task: str, root=None,
         frame_labels = np.load(paths.labels_path(dataset, episode.id, root))
         for name in episode.views if view is None else [view]:
             try:
-                array = load_features(dataset, backbone, episode.id, name, root)
+                array = read_features(paths.feature_path(dataset, backbone, episode.id, name, root),
+                                      backbone)[0]
             except FileNotFoundError:
                 continue  # a video that failed to extract is listed in the summary
-            array = array if array.ndim == 2 else array[0]
             seg = segment_labels(frame_labels)
             if len(seg) != len(array):
                 raise ValueError(f"{dataset}/{episode.id}: {len(seg)} segment labels for "
