@@ -159,3 +159,19 @@ def test_empty_prompt_is_an_error_and_writes_nothing(tmp_path):
     with pytest.raises(ValueError, match="empty"):
         write_prompt_features(path, get_prompt_encoder("minilm"), "robot IN lion", "")
     assert not path.exists()
+
+
+def test_extraction_leaves_the_callers_torch_thread_count_as_it_was(tmp_path):
+    """A training after an extraction in the same process must run with the threads it had
+    (test_determinism's 2-worker extraction left the suite at 1 thread, and the exact-resume
+    test, which trains in-process and in a subprocess, then differed in the last bits)."""
+    import torch
+
+    make_dataset(tmp_path, episodes=1)
+    before = torch.get_num_threads()
+    torch.set_num_threads(3)
+    try:
+        summary = extract_dataset("unit", CONFIG, root=tmp_path, progress=False, threads=1)
+        assert summary["extracted"] and torch.get_num_threads() == 3
+    finally:
+        torch.set_num_threads(before)

@@ -124,15 +124,19 @@ def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int
         raise ValueError(f"devices must be >= 1, got {devices}")
     manifest = load_manifest(dataset, root)
     threads = threads or max(1, (os.cpu_count() or 1) // devices)
-    torch.set_num_threads(threads)
-    request = backbone_for(config).metadata()
-    jobs, skipped, repairs = _plan(manifest, request, root, overwrite)
-    start = time.perf_counter()
-    records = run_jobs(extract_video_job, partial(backbone_for, config), jobs,
-                       paths.features_dir(dataset, config.backbone, root),
-                       devices=min(devices, len(jobs)), accelerator=accelerator,
-                       progress=progress, threads=threads) if jobs else []
-    seconds = time.perf_counter() - start
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)  # for this extraction only: the caller's count is restored
+    try:
+        request = backbone_for(config).metadata()
+        jobs, skipped, repairs = _plan(manifest, request, root, overwrite)
+        start = time.perf_counter()
+        records = run_jobs(extract_video_job, partial(backbone_for, config), jobs,
+                           paths.features_dir(dataset, config.backbone, root),
+                           devices=min(devices, len(jobs)), accelerator=accelerator,
+                           progress=progress, threads=threads) if jobs else []
+        seconds = time.perf_counter() - start
+    finally:
+        torch.set_num_threads(previous)
     done = [r for r in records if r["status"] == "extracted"]
     video_frames = sum(r["video_frames"] for r in done)
     return {
