@@ -23,8 +23,7 @@ from timid.data import TrainingData, feature_statistics
 from timid.models.base import MistakeModel, settings_fields
 from timid.models.pel4vad.config import PEL4VADConfig, PEL4VADNetwork, PEL4VADSettings
 from timid.models.pel4vad.torch_model import PEL4VAD, mil_bce, prompt_alignment_loss, smooth_scores
-
-SELECTIONS = ("best", "last")
+from timid.models.timid.config import SELECTIONS
 
 
 class PEL4VADModule(MistakeModel):
