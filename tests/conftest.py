@@ -15,6 +15,18 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 SHARED = REPO_ROOT.parent / "shared"
 
 
+@pytest.fixture(autouse=True)
+def _torch_process_settings():
+    """Each test starts from the process's torch settings: a test that changes the thread count
+    or the matmul precision cannot change the bits of a later test's training."""
+    import torch
+
+    threads, precision = torch.get_num_threads(), torch.get_float32_matmul_precision()
+    yield
+    torch.set_num_threads(threads)
+    torch.set_float32_matmul_precision(precision)
+
+
 @pytest.fixture(scope="session")
 def tiny_site(tmp_path_factory) -> Path:
     """Run `timid reproduce --profile tiny` into a temporary folder; returns that folder."""

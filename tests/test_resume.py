@@ -3,6 +3,9 @@
 Through the `timid train` command on a small synthetic feature tree: the
 uninterrupted run and the killed-then-resumed run (same seed) must end with
 byte-identical weights in ``last.ckpt`` and ``best.ckpt`` and equal test metrics.
+Every run whose weights are compared is its own ``timid`` process started from the
+same environment, so no state another test left in this process (torch's thread
+count, matmul precision) can make the two differ in the last bits.
 A finished run given ``--resume`` does nothing and says so; ``--force``
 retrains without touching the old run's files until the new one has finished.
 """
@@ -55,10 +58,19 @@ def last_epoch(path: Path) -> int:
     return int(torch.load(path, map_location="cpu", weights_only=True)["epoch"])
 
 
+def timid_process(args: list[str]) -> subprocess.Popen:
+    """``timid *args`` in its own process, output discarded."""
+    return subprocess.Popen([TIMID, *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env={**os.environ, "PYTHONPATH": str(Path.cwd())})
+
+
+def run_timid(args: list[str]) -> None:
+    assert timid_process(args).wait() == 0, f"timid {' '.join(args)} failed"
+
+
 def kill_at_epoch(args: list[str], last: Path, epoch: int) -> int:
     """Run ``timid`` in a subprocess and SIGKILL it once ``last`` holds ``epoch``; its epoch."""
-    process = subprocess.Popen([TIMID, *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               env={**os.environ, "PYTHONPATH": str(Path.cwd())})
+    process = timid_process(args)
     try:
         while process.poll() is None:
             if last.is_file() and last_epoch(last) >= epoch:
@@ -76,18 +88,17 @@ def clean(tmp_path_factory):
     """The feature tree and an uninterrupted run of it."""
     root = tmp_path_factory.mktemp("resume")
     make_feature_tree(root, dim=16, text_dim=8)
-    assert main(argv(root, root / "clean")) == 0
+    run_timid(argv(root, root / "clean"))
     return root, root / "clean"
 
 
-def test_a_run_killed_at_an_epoch_and_resumed_equals_the_uninterrupted_one(clean, capsys):
+def test_a_run_killed_at_an_epoch_and_resumed_equals_the_uninterrupted_one(clean):
     root, reference = clean
     run = root / "killed"
     epoch = random.Random(os.getpid()).randint(2, EPOCHS - 5)
     killed_at = kill_at_epoch(argv(root, run), run / "checkpoints" / "last.ckpt", epoch)
     assert epoch <= killed_at < EPOCHS - 1 and not (run / "metrics.json").exists()
-    assert main(argv(root, run, "--resume")) == 0
-    capsys.readouterr()
+    run_timid(argv(root, run, "--resume"))
     assert last_epoch(run / "checkpoints" / "last.ckpt") == EPOCHS - 1
     for name in ("last.ckpt", "best.ckpt"):
         assert weights(run / "checkpoints" / name) == weights(reference / "checkpoints" / name), name
@@ -115,8 +126,7 @@ def test_force_leaves_the_old_run_untouched_until_the_new_one_finishes(clean, tm
     run = tmp_path / "run"
     subprocess.run(["cp", "-a", str(reference), str(run)], check=True)
     before = md5_tree(run)
-    process = subprocess.Popen([TIMID, *argv(root, run, "--force")], stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+    process = timid_process(argv(root, run, "--force"))
     try:
         while process.poll() is None and not list(tmp_path.glob(".run.*.new/checkpoints/last.ckpt")):
             time.sleep(0.02)
