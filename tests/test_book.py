@@ -65,3 +65,13 @@ def test_parameters_are_injected_and_a_current_copy_is_skipped(scratch_notebooks
     assert "".join(outputs[0]["text"]) == "profile=default seed=7\n"
     assert book.execute(run, tmp_path, params) == "skipped"
     assert book.execute(run, tmp_path, {**params, "seed": 8}) == "ran"
+
+
+def test_progress_bars_are_dropped_from_the_executed_copy_and_the_rest_is_kept(scratch_notebooks, tmp_path):
+    write_notebook(scratch_notebooks / "00_walkthrough.ipynb",
+                   "from tqdm.auto import tqdm\nfor _ in tqdm(range(3), desc='steps'):\n    pass\nprint('done')")
+    book.execute(book.plan(["00_walkthrough"])[0], tmp_path, {"profile": "tiny"})
+    outputs = json.loads((tmp_path / "book" / "notebooks" / "00_walkthrough.ipynb").read_text())[
+        "cells"][-1]["outputs"]
+    assert not [o for o in outputs if book.WIDGET_VIEW in o.get("data", {})]
+    assert "done\n" in ["".join(o.get("text", "")) for o in outputs if o.get("name") == "stdout"]

@@ -44,9 +44,27 @@ def test_training_writes_checkpoints_logs_and_metrics(trained):
         assert 0 <= metrics["AP"] <= 1 and metrics["inference_seconds"] > 0
 
 
-def test_best_checkpoint_is_chosen_on_validation(trained):
+def validation_log(result) -> pd.DataFrame:
+    """One row per epoch: its validation metrics."""
+    log = pd.read_csv(result.out_dir / "logs" / "version_0" / "metrics.csv")
+    return log.dropna(subset=["val/bce"]).groupby("epoch").first().reset_index()
+
+
+def test_best_checkpoint_is_the_highest_validation_auc_ties_to_the_lower_bce(trained):
     root, result = trained
-    log = pd.read_csv(result.out_dir / "logs" / "version_0" / "metrics.csv").dropna(subset=["val/bce"])
+    log = validation_log(result)
+    assert len(log) == 3
+    expected = log["val/video_auc"] - 1e-4 * log["val/bce"].clip(upper=1.0)
+    np.testing.assert_allclose(log["val/rank"], expected, rtol=0, atol=1e-6)
+    order = log.sort_values(["val/video_auc", "val/bce"], ascending=[False, True], kind="stable")
+    assert torch.load(result.best_checkpoint, weights_only=False)["epoch"] == int(order["epoch"].iloc[0])
+
+
+def test_select_best_keeps_the_lowest_validation_bce(trained, tmp_path):
+    root, _ = trained
+    result = train("synth", "mutex", out=tmp_path / "bce", data_root=root, epochs=3, select="best",
+                   **TRAIN)
+    log = validation_log(result)
     best_epoch = int(log.loc[log["val/bce"].idxmin(), "epoch"])
     assert torch.load(result.best_checkpoint, weights_only=False)["epoch"] == best_epoch
 

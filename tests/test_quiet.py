@@ -71,3 +71,15 @@ def test_feature_extraction_shows_no_notes_and_no_pytree_deprecation(notes, tmp_
         assert two_jobs(tmp_path) == records
     assert not leafspec(caught)
     assert notes == []
+
+
+def test_importing_the_simulation_prints_no_pybullet_banner():
+    """pybullet's C code prints its build time when imported; through timid.sim it does not."""
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-c", "import timid.sim.generate, timid.sim.record"],
+                            capture_output=True, text=True, check=True)
+    assert (result.stdout, result.stderr) == ("", "")
+    bare = subprocess.run([sys.executable, "-c", "import pybullet"], capture_output=True, text=True)
+    assert "pybullet build time" in bare.stdout + bare.stderr  # what the test guards against

@@ -21,10 +21,9 @@ from timid.sim.layouts import (
     get_layouts,
     validate_layout,
 )
-from timid.sim.motion import MAX_SPEED, Execution, Navigator, propositions
+from timid.sim.motion import MAX_SPEED, Execution, Navigator, idle_frames, propositions
 from timid.sim.objects import footprint
 from timid.sim.plans import Content, Plan, classify, goto, hold, sample_content, sample_schedule
-from timid.sim.probe import idle_frames
 from timid.sim.record import Renderer
 from timid.sim.world import ROBOT_COLOURS, World
 from timid.specs import TASKS, Task
@@ -201,7 +200,7 @@ def test_executions_keep_robots_apart_inside_the_arena_and_busy(profile):
         for a, b in itertools.combinations(range(config.robots), 2):
             assert np.hypot(*(poses[:, a, :2] - poses[:, b, :2]).T).min() >= 2 * ROBOT_RADIUS, job.id
         assert np.abs(poses[:, :, :2]).max() <= ARENA_HALF - ROBOT_RADIUS
-        assert idle_frames(poses).mean() <= 0.4, job.id
+        assert idle_frames(poses).mean() <= gen.MAX_IDLE_SHARE, job.id
     assert len(lengths) >= 3  # episode lengths vary
 
 

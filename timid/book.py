@@ -105,13 +105,20 @@ def _is_current(path: Path, fingerprint: str) -> bool:
     return metadata.get("timid", {}).get("fingerprint") == fingerprint
 
 
+WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"  # a live widget: a progress bar here
+
+
 def _stamp(path: Path, fingerprint: str, parameters: dict[str, Any], seconds: float) -> None:
-    """Record what made the copy; hide the defaults cell (the site shows the injected one)."""
+    """Record what made the copy; hide the defaults cell (the site shows the injected one) and
+    drop the progress bars' widget outputs, which a saved notebook can only show frozen at
+    their first state (``0/164``)."""
     notebook = json.loads(path.read_text(encoding="utf-8"))
     for cell in notebook["cells"]:
         tags = cell.setdefault("metadata", {}).setdefault("tags", [])
         if "parameters" in tags and "remove-cell" not in tags:
             tags.append("remove-cell")
+        if "outputs" in cell:
+            cell["outputs"] = [o for o in cell["outputs"] if WIDGET_VIEW not in o.get("data", {})]
     notebook.setdefault("metadata", {})["timid"] = {
         "fingerprint": fingerprint, "parameters": parameters, "seconds": round(seconds, 1),
     }

@@ -98,6 +98,10 @@ PROFILES: dict[str, Profile] = {
     "default": Profile(
         name="default",
         description="the embedded default: a 2-core CPU in well under an hour",
+        # 24 test executions per task as the paper profile's 26 per layout and task give, rendered
+        # and read at 160 px instead of 224 (half the pixels) to keep within the time budget.
+        dataset=DatasetConfig(image_size=160),
+        features=FeatureConfig(input_size=160),
         # Chosen on validation only: `timid sweep --tasks mutex ordering --variants full
         # --grid lr=5e-5,2e-4 dropout=0.2,0.5 --seeds 0 1 2` on the default dataset
         # (book/tables/sweep_default.csv): lr 5e-5 (the release's), dropout 0.5 and the
@@ -108,8 +112,9 @@ PROFILES: dict[str, Profile] = {
         # The release's batches of 128 videos give ~13 steps an epoch on UCF-Crime's 1610
         # training videos; on our ~120, batches of 16 keep ~8 (one batch of 128 would give 1).
         pel4vad=PEL4VADSettings(batch_size=16),
-        # two single-threaded trainings at once: ~2x the cells per hour of one on both cores
-        experiments=ExperimentConfig(jobs=2),
+        # two single-threaded trainings at once: ~2x the cells per hour of one on both cores;
+        # the ablations on ordering only, the task whose mistakes are about order
+        experiments=ExperimentConfig(jobs=2, ablation_tasks=("ordering",)),
     ),
     "paper": Profile(
         name="paper",

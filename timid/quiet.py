@@ -5,12 +5,16 @@ Dropped whenever this module is imported (by :mod:`timid.engine` and
 workers too): Lightning's tips (install litlogger, litmodels) and the
 ``isinstance(treespec, LeafSpec)`` deprecation that its own ``_pytree`` raises
 through torch; neither is about anything the user did. Its start-up notes
-(``GPU available: ...``) are dropped within :func:`quiet_lightning`.
+(``GPU available: ...``) are dropped within :func:`quiet_lightning`; C banners
+(pybullet's) within :func:`silenced_file_descriptors`.
 """
 
 from __future__ import annotations
 
+import ctypes
 import logging
+import os
+import sys
 import warnings
 from contextlib import contextmanager
 
@@ -47,6 +51,26 @@ def quiet_lightning(enabled: bool = True):
         yield
     finally:
         logger.setLevel(level)
+
+
+@contextmanager
+def silenced_file_descriptors():
+    """Within, what C code writes to file descriptors 1 and 2 goes nowhere (a notebook's
+    kernel shows even those): for banners such as pybullet's, printed when it is imported."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    saved = [os.dup(fd) for fd in (1, 2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in (1, 2):
+            os.dup2(null, fd)
+        yield
+    finally:
+        ctypes.CDLL(None).fflush(None)  # C's buffered output goes to /dev/null, not to later output
+        for fd, copy in zip((1, 2), saved):
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(null)
 
 
 drop_lightning_noise()

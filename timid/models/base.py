@@ -52,7 +52,14 @@ import torch
 
 from timid.errors import TimidError
 
-VAL_BCE = "val/bce"  # the default validation's loss, which chooses the checkpoint
+VAL_BCE = "val/bce"  # the default validation's MIL BCE
+VAL_AUC = "val/video_auc"  # its video-level ROC-AUC
+VAL_RANK = "val/rank"  # VAL_AUC, ties broken by the lower VAL_BCE: what ``select="auc"`` keeps
+#: The weight of the (clipped to 1) BCE in VAL_RANK: below one step of the ROC-AUC of any
+#: validation split with fewer than 10,000 (mistake, normal) pairs, so the BCE only breaks ties.
+RANK_BCE_WEIGHT = 1e-4
+#: ``recipe.select`` -> (logged metric, mode) of the checkpoint kept; "last": none.
+MONITORS = {"auc": (VAL_RANK, "max"), "best": (VAL_BCE, "min")}
 LEARNING_TYPES = ("weak", "one_class", "zero_shot")
 INPUTS = ("features", "frames")
 CHECKPOINT_KEY = "timid_model"
@@ -119,9 +126,8 @@ class MistakeModel(L.LightningModule):
 
     def checkpoint_monitor(self) -> tuple[str, str] | None:
         """``(logged metric, "min"|"max")`` choosing the kept checkpoint on validation;
-        ``None`` keeps the last epoch. By default the lowest ``val/bce`` when the recipe
-        selects ``"best"``."""
-        return (VAL_BCE, "min") if self.recipe is not None and self.recipe.select == "best" else None
+        ``None`` keeps the last epoch. By default the recipe's ``select`` (:data:`MONITORS`)."""
+        return None if self.recipe is None else MONITORS.get(self.recipe.select)
 
     @torch.no_grad()
     def score_video(self, item, **options: Any) -> np.ndarray:
@@ -178,17 +184,30 @@ class MistakeModel(L.LightningModule):
         """The model's MIL BCE of ``(B, T)`` segment probabilities against the video labels."""
         raise NotImplementedError
 
+    def make_validation_metrics(self) -> None:
+        """The metrics of the default :meth:`validation_step` (call it in ``__init__``)."""
+        from torchmetrics import MeanMetric
+        from torchmetrics.classification import BinaryAUROC
+
+        self.val_bce, self.val_auc = MeanMetric(), BinaryAUROC()
+
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
         """A weakly supervised features model's validation of one video, scored as test scores
-        it (:meth:`fused_scores`): logs its :meth:`validation_bce` as ``val/bce`` and the
-        video-level ROC-AUC of the highest segment probability as ``val/video_auc``
-        (``self.val_auc``, a :class:`torchmetrics.classification.BinaryAUROC` the model makes)."""
+        it (:meth:`fused_scores`): logs the mean of its :meth:`validation_bce` as ``val/bce``
+        and the video-level ROC-AUC of the highest segment probability as ``val/video_auc``
+        (the metrics of :meth:`make_validation_metrics`)."""
         task = (batch.get("tasks") or [""])[0]
         probabilities = self.fused_scores(batch["features"], batch["lengths"], task)[None]
-        bce = self.validation_bce(probabilities, batch["lengths"][:1], batch["labels"])
-        self.log(VAL_BCE, bce, on_epoch=True, batch_size=1, prog_bar=True, sync_dist=True)
+        self.val_bce.update(self.validation_bce(probabilities, batch["lengths"][:1], batch["labels"]))
+        self.log(VAL_BCE, self.val_bce, on_epoch=True, batch_size=1, prog_bar=True)
         self.val_auc.update(probabilities.amax(1), batch["labels"])
-        self.log("val/video_auc", self.val_auc, on_epoch=True, batch_size=1)
+        self.log(VAL_AUC, self.val_auc, on_epoch=True, batch_size=1)
+
+    def on_validation_epoch_end(self) -> None:
+        """Logs ``val/rank`` (:data:`VAL_RANK`) from the epoch's ROC-AUC and BCE."""
+        if getattr(self, "val_auc", None) is not None and self.val_bce.update_count:
+            rank = self.val_auc.compute() - RANK_BCE_WEIGHT * self.val_bce.compute().clamp(max=1.0)
+            self.log(VAL_RANK, rank, batch_size=1)
 
     # -- shared helpers -------------------------------------------------------------------------
     @property

@@ -9,3 +9,8 @@ their meshes), ``plans`` (the generic plan sampler and the trace classifier),
 ``data_manifests/``), ``probe`` (the order-free probe). Figures live in
 :mod:`timid.viz.dataset`.
 """
+
+from timid.quiet import silenced_file_descriptors
+
+with silenced_file_descriptors():
+    import pybullet  # noqa: F401  imported once here, without the build-time banner it prints

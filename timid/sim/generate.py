@@ -41,6 +41,7 @@ from timid.specs import get_task
 MAX_CONTENTS = 40  # contents drawn for a pair before giving up
 MAX_SCHEDULES = 40  # schedules drawn per content to find a normal and a mistake execution
 START_JITTER = 0.03  # metres around each depot slot
+MAX_IDLE_SHARE = 0.3  # the most of an execution's frames in which no robot moves
 
 
 def source_digest() -> str:
@@ -119,9 +120,10 @@ def simulate(job: EpisodeJob, config: DatasetConfig):
     The two jobs of a pair share a seed: both draw the same contents and
     schedules, keep the first content that gave a normal and a mistake
     execution, and each takes the one of its class. An execution counts only
-    when every robot finished its object visits within the episode and the
-    trace shows each visit apart (:func:`shows_every_visit`), so that no class
-    is more often cut short or has its visits merged.
+    when every robot finished its object visits within the episode, the trace
+    shows each visit apart (:func:`shows_every_visit`) and no robot moves in at
+    most :data:`MAX_IDLE_SHARE` of its frames, so that no class is more often cut
+    short or has its visits merged, and no video is mostly a still picture.
     """
     task, layout = get_task(job.task), get_layouts(job.layout + 1)[job.layout]
     navigator = _navigator(job.layout)
@@ -138,7 +140,8 @@ def simulate(job: EpisodeJob, config: DatasetConfig):
             plan = sample_schedule(content, rng)
             poses, trace, complete = _execute(layout, navigator, plan, config.robots, config.fps, rng)
             tried += 1
-            usable = complete and shows_every_visit(content, trace)
+            usable = (complete and shows_every_visit(content, trace)
+                      and motion.idle_frames(poses).mean() <= MAX_IDLE_SHARE)
             label = classify(task, trace, config.fps, objects) if usable else None
             if label is not None and label not in found:
                 found[label] = (plan, poses, trace)

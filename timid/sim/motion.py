@@ -161,6 +161,18 @@ class Navigator:
                    for t in np.linspace(0.0, 1.0, steps + 1))
 
 
+def _clamp(value: float, low: float, high: float) -> float:
+    return min(max(value, low), high)
+
+
+MOVING = 0.002  # metres per frame: a robot moving less than this stands still
+
+
+def idle_frames(positions: np.ndarray) -> np.ndarray:
+    """Per frame transition (n - 1), True where no robot moves; ``positions`` is (n, robots, >= 2)."""
+    step = np.linalg.norm(np.diff(np.asarray(positions)[:, :, :2], axis=0), axis=-1)
+    return step.max(axis=1) < MOVING
+
 @dataclass
 class _Robot:
     pose: np.ndarray  # x, y, yaw
@@ -252,14 +264,14 @@ class Execution:
         carrot = path[0]
         error = math.atan2(carrot[1] - y, carrot[0] - x) - yaw
         error = math.atan2(math.sin(error), math.cos(error))
-        turn = float(np.clip(3.0 * error, -MAX_TURN, MAX_TURN))
+        turn = _clamp(3.0 * error, -MAX_TURN, MAX_TURN)
         wanted = MAX_SPEED * max(0.0, math.cos(error)) ** 3
         wanted = min(wanted, math.sqrt(2 * MAX_ACCEL * goal_distance))
-        speed = robot.speed + float(np.clip(wanted - robot.speed, -MAX_ACCEL * dt, MAX_ACCEL * dt))
+        speed = robot.speed + _clamp(wanted - robot.speed, -MAX_ACCEL * dt, MAX_ACCEL * dt)
         yaw = math.atan2(math.sin(yaw + turn * dt), math.cos(yaw + turn * dt))
         limit = ARENA_HALF - ROBOT_RADIUS - 0.01
-        nx_, ny_ = (float(np.clip(x + speed * math.cos(yaw) * dt, -limit, limit)),
-                    float(np.clip(y + speed * math.sin(yaw) * dt, -limit, limit)))
+        nx_, ny_ = (_clamp(x + speed * math.cos(yaw) * dt, -limit, limit),
+                    _clamp(y + speed * math.sin(yaw) * dt, -limit, limit))
         blockers = self._too_close(index, (x, y), (nx_, ny_))
         if blockers:
             nx_, ny_, speed = x, y, 0.0
@@ -278,16 +290,16 @@ class Execution:
 
     def _obstructing(self, index: int, a, b) -> set[int]:
         """Robots closer than MIN_GAP to the segment ``a -> b``."""
-        a, b = np.asarray(a), np.asarray(b)
-        ab = b - a
-        length = float(ab @ ab)
+        (ax, ay), (bx, by) = a, b
+        abx, aby = bx - ax, by - ay
+        length = abx * abx + aby * aby
         found = set()
         for j, other in enumerate(self.robots):
             if j == index:
                 continue
-            p = other.pose[:2]
-            t = 0.0 if length == 0 else float(np.clip((p - a) @ ab / length, 0.0, 1.0))
-            if math.dist(a + t * ab, p) < MIN_GAP:
+            px, py = other.pose[:2].tolist()
+            t = 0.0 if length == 0 else _clamp(((px - ax) * abx + (py - ay) * aby) / length, 0.0, 1.0)
+            if math.hypot(ax + t * abx - px, ay + t * aby - py) < MIN_GAP:
                 found.add(j)
         return found
 
@@ -297,8 +309,9 @@ class Execution:
         for j, other in enumerate(self.robots):
             if j == index:
                 continue
-            before = math.dist(old, other.pose[:2])
-            after = math.dist(new, other.pose[:2])
+            there = other.pose[:2].tolist()
+            before = math.dist(old, there)
+            after = math.dist(new, there)
             if after < MIN_GAP and after < before:
                 close.add(j)
         return close

@@ -22,9 +22,9 @@ from sklearn.preprocessing import StandardScaler
 
 from timid import paths
 from timid.io import read_json
+from timid.sim.motion import idle_frames
 from timid.sim.objects import OBJECTS
 
-MOVING = 0.002  # metres per frame: a robot moving less than this stands still
 STATISTICS = tuple(f"{kind}_{label}" for label in OBJECTS for kind in ("share", "visits", "longest")) + (
     "idle_share", "path_length", "seconds")
 
@@ -33,12 +33,6 @@ def _runs(mask: np.ndarray) -> np.ndarray:
     """Lengths of the runs of True in a boolean array."""
     edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
     return np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
-
-
-def idle_frames(positions: np.ndarray) -> np.ndarray:
-    """Per frame transition (n - 1), True where no robot moves; ``positions`` is (n, robots, >= 2)."""
-    step = np.linalg.norm(np.diff(np.asarray(positions)[:, :, :2], axis=0), axis=-1)
-    return step.max(axis=1) < MOVING
 
 
 def order_free_statistics(propositions, positions, fps: float) -> dict[str, float]:

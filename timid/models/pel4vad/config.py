@@ -54,8 +54,9 @@ class PEL4VADSettings(PEL4VADNetwork):
 
     Recipe as released: Adam at 5e-4, 50 epochs, batches of 128 videos binned to at
     most 200 segments, KL weight (``lamda``) 1. The release keeps the epoch of best
-    test AUC; here the checkpoint of lowest validation MIL BCE is kept (``select="best"``)
-    or the last epoch (``"last"``), never chosen on test.
+    test AUC; here the checkpoint is chosen on validation as TIMID's is (``select``: ``"auc"``
+    the highest video ROC-AUC, ties to the lower MIL BCE; ``"best"`` the lowest MIL BCE;
+    ``"last"``), never on test.
     """
 
     lr: float = 5e-4
@@ -63,4 +64,4 @@ class PEL4VADSettings(PEL4VADNetwork):
     batch_size: int = 128
     max_seqlen: int = 200
     alignment_weight: float = 1.0
-    select: str = "best"
+    select: str = "auc"

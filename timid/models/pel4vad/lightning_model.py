@@ -5,7 +5,7 @@ prompt features, so "in the same conditions as ours"): loss
 ``L = L_mil + lamda * L_kl`` (:func:`~.torch_model.mil_bce`,
 :func:`~.torch_model.prompt_alignment_loss`), Adam with a cosine schedule.
 Validation logs the MIL BCE of the crop-averaged probabilities as ``val/bce``
-(which chooses the checkpoint with ``select="best"``) and the video-level ROC-AUC;
+and the video-level ROC-AUC, which choose the checkpoint as TIMID's do (``select``);
 test-time scores are the crop-averaged probabilities, smoothed
 (:func:`~.torch_model.smooth_scores`) as the release does.
 """
@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from torchmetrics.classification import BinaryAUROC
 
 from timid.data import TrainingData, feature_statistics
 from timid.models.base import MistakeModel, settings_fields
@@ -48,7 +47,7 @@ class PEL4VADModule(MistakeModel):
         self.model = PEL4VAD(self.config)
         self.register_data_buffers(self.config.feature_dim, self.config.text_dim, prompts,
                                    feature_stats)
-        self.val_auc = BinaryAUROC()
+        self.make_validation_metrics()
 
     @classmethod
     def settings(cls, profile) -> PEL4VADSettings:

@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 
 BLOCKS = ("full", "semantic_only", "temporal_only")
 INITS = ("default", "xavier")
-SELECTIONS = ("best", "last")
+SELECTIONS = ("auc", "best", "last")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -84,7 +84,10 @@ class TIMIDConfig(TIMIDNetwork):
 class Recipe:
     """How TIMID is trained (apart from the network): optimiser, loss weight, loaders, selection.
 
-    ``select``: keep the checkpoint of lowest validation loss (``best``) or the last epoch.
+    ``select``: which epoch's checkpoint is kept, on validation only: ``auc`` the highest
+    video-level ROC-AUC (ties to the lower MIL BCE), ``best`` the lowest MIL BCE, ``last``
+    the last epoch. ``auc`` is the default because the lowest BCE can be an untrained
+    network's: on the default dataset it kept epoch 0 of one seed (mutex, test F1 1.9).
     """
 
     lr: float = 5e-5
@@ -92,7 +95,7 @@ class Recipe:
     batch_size: int = 12
     max_seqlen: int = 200
     contrastive_weight: float = 1.0
-    select: str = "best"
+    select: str = "auc"
 
     def __post_init__(self) -> None:
         if self.select not in SELECTIONS:

@@ -5,7 +5,8 @@ cosine schedule. Validation scores every video as test does (crop probabilities
 averaged, :meth:`~timid.models.base.MistakeModel.fused_scores`), logs the MIL BCE of
 those probabilities as ``val/bce`` and the video-level ROC-AUC as ``val/video_auc``
 (:meth:`~timid.models.base.MistakeModel.validation_step`); the checkpoint kept
-is the one with the lowest ``val/bce`` (``select="best"``) or the last epoch
+is the one of highest ``val/video_auc``, ties to the lower ``val/bce``
+(``select="auc"``), of lowest ``val/bce`` (``select="best"``) or the last epoch
 (``select="last"``), never chosen on test. Input features are standardised per
 dimension with training-split statistics (:func:`timid.data.feature_statistics`).
 
@@ -22,7 +23,6 @@ from typing import Any
 import numpy as np
 import torch
 from torch.nn import functional as F
-from torchmetrics.classification import BinaryAUROC
 
 from timid.data import TrainingData, feature_statistics
 from timid.errors import TimidError
@@ -68,7 +68,7 @@ class TIMIDModule(MistakeModel):
             if tuple(table.shape) != shape:
                 raise ValueError(f"task_prompts must be {shape}, got {tuple(table.shape)}")
             self.register_buffer("task_prompts", table)
-        self.val_auc = BinaryAUROC()
+        self.make_validation_metrics()
 
     @classmethod
     def settings(cls, profile) -> TIMIDSettings:
