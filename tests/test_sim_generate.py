@@ -96,10 +96,12 @@ def test_mistakes_are_shown_long_enough_and_pairs_share_their_content(built):
         assert normal.n_frames == twin.n_frames
 
 
-def test_same_seed_is_byte_identical_with_parallel_workers(built, tmp_path):
+def test_same_seed_is_byte_identical_with_parallel_workers(built, tmp_path, capfd):
     _, manifest = built
+    capfd.readouterr()
     again = gen.generate_dataset(SMALL, root=tmp_path, seed=3, workers=2, progress=False)
     assert again.files == manifest.files
+    assert capfd.readouterr() == ("", "")  # nothing printed, by the workers either
     other = gen.generate_dataset(replace(SMALL, dataset=replace(SMALL.dataset, shifted_per_task=0)),
                                  root=tmp_path / "other", seed=4, workers=1, progress=False)
     differing = [k for k in other.files if k.startswith("labels/") and other.files[k] != manifest.files[k]]

@@ -297,6 +297,8 @@ def generate_dataset(profile: Profile, root=None, seed: int = 0, workers: int | 
                     for record in pool.imap_unordered(_run_packed, packed):
                         records.append(record)
                         bar.update()
+                    pool.close()  # the workers end by themselves: no SIGTERM (and its SystemExit
+                    pool.join()   # report) from the pool's terminate() on the way out
     finally:
         bar.close()
     order = {job.id: i for i, job in enumerate(jobs)}
