@@ -107,7 +107,9 @@ PROFILES: dict[str, Profile] = {
         # (book/tables/sweep_default.csv): lr 5e-5 (the release's), dropout 0.5 and the
         # checkpoint of lowest validation loss have the lowest mean video BCE over both tasks
         # (mutex 0.635 +- 0.043, within the spread of its best point; ordering 0.406 +- 0.213,
-        # its best), against 0.62 for the next point.
+        # its best), against 0.62 for the next point. That sweep kept checkpoints by the lowest
+        # loss (select="best"); the checkpoint is now the highest validation ROC-AUC (select="auc")
+        # because the lowest loss kept an untrained epoch 0 of one seed; the sweep was not rerun.
         train=TIMIDSettings(dropout=0.5),
         # The release's batches of 128 videos give ~13 steps an epoch on UCF-Crime's 1610
         # training videos; on our ~120, batches of 16 keep ~8 (one batch of 128 would give 1).
