@@ -1,0 +1,139 @@
+"""The arm domain: labels from contacts, pixels agreeing with the simulated state, the dataset contract."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from timid import paths
+from timid.checks import verify_dataset
+from timid.errors import TimidError
+from timid.io import read_json
+from timid.manifest import load_manifest
+from timid.sim.arm import episode as arm_episode
+from timid.sim.arm.cameras import ArmRenderer
+from timid.sim.arm.config import ArmConfig, check_config
+from timid.sim.arm.generate import generate_arm_dataset, recipe_key, run_episode
+from timid.sim.arm.jobs import plan_arm_jobs
+from timid.sim.arm.labels import GRASP
+from timid.sim.arm.scene import ArmScene, Placement, look
+from timid.sim.arm.script import MISTAKES, Mistake
+from timid.sim.record import read_video
+
+# 3 clean and 4 mistake episodes (one of each kind), small and quick
+CONFIG = ArmConfig(episodes=7, mistake_share=0.57, image_size=80, fps=8, speed=(1.6, 1.9), workers=1)
+PLACEMENT = Placement(food=(0.05, -0.15), bowl=(0.05, 0.16), cup=(0.21, 0.0))
+NAME = "tiny-arm"
+
+
+def _execute(mistake):
+    d = arm_episode.Draw(PLACEMENT, (0.4, -0.6, 1.0), 0.6, 0.45, 1.0, mistake)
+    with ArmScene(PLACEMENT, look(d.light, d.ambient, d.diffuse)) as scene:
+        phases, trace, states, injection = arm_episode._execute(scene, d, 8)
+    return GRASP.frame_labels(trace), trace, injection
+
+
+@pytest.mark.parametrize("kind", [None, *MISTAKES])
+def test_planted_mistake_labels_frames_after_its_injection_only(kind):
+    labels, trace, injection = _execute(Mistake(kind, 0.4) if kind else None)
+    if kind is None:
+        assert not labels.any()
+        assert any("held" in frame for frame in trace)  # the clean grasp really holds the food
+        return
+    first = int(np.argmax(labels))  # frame i shows the scene at the end of its step, (i + 1) / fps
+    assert labels.any() and (first + 1) / 8 >= injection, (kind, first, injection)
+    assert not any("held" in frame for frame in trace[first:first + 3])
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    root = tmp_path_factory.mktemp("arm")
+    manifest = generate_arm_dataset("tiny", root=root, seed=3, progress=False, config=CONFIG)
+    return root, manifest
+
+
+def test_dataset_follows_the_manifest_contract(built):
+    root, manifest = built
+    assert load_manifest(NAME, root).to_json() == manifest.to_json()
+    assert verify_dataset(manifest, root) == []
+    assert {ep.task for ep in manifest.episodes} == {"grasp"}
+    for split in ("train", "val", "test"):
+        assert {ep.label for ep in manifest.select(split=split)} == {0, 1}
+    kinds = set()
+    for ep in manifest.episodes:
+        labels = np.load(paths.labels_path(NAME, ep.id, root))
+        trace = read_json(paths.trace_path(NAME, ep.id, root))
+        assert labels.dtype == np.uint8 and len(labels) == ep.n_frames == trace["n_frames"]
+        assert int(labels.any()) == ep.label
+        assert np.array_equal(labels, GRASP.frame_labels(trace["propositions"]))
+        kinds.add(trace["mistake"])
+    assert kinds == {None, *MISTAKES}
+
+
+def _food_mask(frame: np.ndarray) -> np.ndarray:
+    r, g, b = (frame[..., i].astype(int) for i in range(3))
+    return (r > 100) & (b < 0.25 * r) & (g < 0.6 * r)
+
+
+def test_food_is_drawn_where_the_simulation_says(built):
+    """In labelled frames, the food's orange pixels sit at its simulated position projected into each view."""
+    root, manifest = built
+    seen = checked = 0
+    for ep in manifest.episodes:
+        labels = np.load(paths.labels_path(NAME, ep.id, root))
+        trace = read_json(paths.trace_path(NAME, ep.id, root))
+        states = np.asarray(trace["states"])
+        frames = [i for i, p in enumerate(trace["propositions"]) if labels[i] or "held" in p]
+        with ArmScene(Placement(**trace["placement"]), look(trace["light"], 0.6, 0.4)) as scene:
+            renderer = ArmRenderer(scene, CONFIG.image_size)
+            for view in ep.views:
+                video = read_video(paths.video_path(NAME, ep.id, view, root))
+                for i in frames[::3]:
+                    checked += 1
+                    ys, xs = np.nonzero(_food_mask(video[i]))
+                    if len(xs) < 3:  # the hand may hide the food in one view
+                        continue
+                    seen += 1
+                    column, row = renderer.project(view, states[i, 9:12])[0]
+                    assert np.hypot(xs.mean() - column, ys.mean() - row) < 4, (ep.id, view, i)
+    assert checked > 20 and seen > 0.6 * checked
+
+
+def test_same_seed_gives_byte_identical_files(built, tmp_path):
+    root, manifest = built
+    key = recipe_key(CONFIG, 3)
+    jobs = plan_arm_jobs(CONFIG, 3)
+    for job in (jobs[0], jobs[-1]):
+        run_episode(job, CONFIG, NAME, str(tmp_path), key)
+        for rel in [f"labels/{job.id}.npy", f"traces/{job.id}.json"] + [
+                f"videos/{job.id}__{view}.mp4" for view in CONFIG.views]:
+            a, b = paths.dataset_dir(NAME, root) / rel, paths.dataset_dir(NAME, tmp_path) / rel
+            assert a.read_bytes() == b.read_bytes(), rel
+
+
+def test_rerun_redoes_only_unfinished_episodes_and_refuses_another_recipe(built):
+    root, manifest = built
+    base = paths.dataset_dir(NAME, root)
+    victim = manifest.episodes[2].id
+    os.remove(paths.trace_path(NAME, victim, root))
+    others = {p: p.stat().st_mtime_ns for p in (base / "videos").iterdir() if not p.name.startswith(victim)}
+    again = generate_arm_dataset("tiny", root=root, seed=3, progress=False, config=CONFIG)
+    assert again.files == manifest.files
+    assert all(p.stat().st_mtime_ns == mtime for p, mtime in others.items())
+    with pytest.raises(TimidError, match="--force"):
+        generate_arm_dataset("tiny", root=root, seed=4, progress=False, config=CONFIG)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("fps", 7, "arm.fps: must divide the 240 Hz physics"),
+    ("episodes", 4, "arm.episodes: must be a whole number >= 6"),
+    ("views", ("top",), "arm.views: must name distinct views"),
+    ("mistakes", ("drop",), "arm.mistakes: must name kinds"),
+    ("speed", (2.0, 1.0), "arm.speed"),
+])
+def test_bad_config_is_one_line_naming_the_field(field, value, message):
+    with pytest.raises(TimidError) as err:
+        check_config(ArmConfig(**{field: value}))
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
