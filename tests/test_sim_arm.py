@@ -137,3 +137,16 @@ def test_bad_config_is_one_line_naming_the_field(field, value, message):
     with pytest.raises(TimidError) as err:
         check_config(ArmConfig(**{field: value}))
     assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
+def test_cli_generates_arm_data_under_its_own_name_and_refuses_a_foreign_recipe(built, capsys):
+    from timid.cli import main
+
+    root, _ = built  # holds tiny-arm made by the tests' config, not the tiny profile's
+    assert main(["generate", "--profile", "tiny", "--domain", "arm", "--data-root", str(root),
+                 "--no-progress"]) == 2
+    assert main(["generate", "--domain", "arm", "--manifest", "data_manifests/tiny.json"]) == 2
+    errors = capsys.readouterr().err.splitlines()
+    assert len(errors) == 2
+    assert errors[0].startswith(f"timid generate: error: {paths.dataset_dir(NAME, root)}: ") and "--force" in errors[0]
+    assert errors[1].startswith("timid generate: error: --manifest:")

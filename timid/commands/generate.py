@@ -6,12 +6,15 @@ verify`` lists: missing, changed since the manifest, of the wrong frame count
 or values) is generated again; data made by another config, seed or generator
 code stops the run unless ``--force`` regenerates it. With
 ``--manifest data_manifests/NAME`` it
-rebuilds a committed recipe instead and verifies every checksum.
+rebuilds a committed recipe instead and verifies every checksum. With
+``--domain arm`` it creates the profile's robot-arm dataset, ``<profile>-arm``
+(task ``grasp``, :mod:`timid.sim.arm`), instead of the multi-robot one.
 """
 
 from timid.commands import add_data_root_argument, add_profile_argument, positive_int
 
 HELP = "create the simulated dataset of a profile"
+DOMAINS = ("robots", "arm")
 
 
 def add_arguments(parser) -> None:
@@ -25,6 +28,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--force", action="store_true",
                         help="regenerate a dataset made by another config, seed or generator code")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument("--domain", choices=DOMAINS, default="robots",
+                        help="robots: the multi-robot dataset <profile> (default); arm: the robot-arm "
+                             "dataset <profile>-arm")
 
 
 def reopen_bad_episodes(profile, seed: int, root) -> list[str]:
@@ -35,28 +41,52 @@ def reopen_bad_episodes(profile, seed: int, root) -> list[str]:
     generate that episode, and only that one, again. A dataset of another
     recipe, or one whose manifest is unreadable, is left alone.
     """
+    from timid.sim.generate import recipe_key
+
+    return reopen_dataset(profile.name, recipe_key(profile.dataset, seed), seed, root)
+
+
+def reopen_dataset(name: str, recipe: str, seed: int, root) -> list[str]:
+    """:func:`reopen_bad_episodes` for dataset ``name`` made by ``recipe`` (any domain)."""
     from timid import paths
     from timid.checks import verify_dataset
     from timid.manifest import load_manifest
-    from timid.sim.generate import recipe_key
 
     try:
-        manifest = load_manifest(profile.name, root)
+        manifest = load_manifest(name, root)
     except (FileNotFoundError, ValueError):  # none yet, or unreadable: generation rewrites it
         return []
-    if manifest.seed != seed or manifest.config.get("recipe") != recipe_key(profile.dataset, seed):
+    if manifest.seed != seed or manifest.config.get("recipe") != recipe:
         return []
     problems = verify_dataset(manifest, root)
     for episode in sorted({problem.episode for problem in problems}):
-        paths.trace_path(profile.name, episode, root).unlink(missing_ok=True)
+        paths.trace_path(name, episode, root).unlink(missing_ok=True)
     return [str(problem) for problem in problems]
+
+
+def generate_arm(args):
+    """``--domain arm``: the profile's arm dataset, bad episodes redone first."""
+    from timid.errors import TimidError
+    from timid.sim.arm.config import dataset_name, get_arm_config
+    from timid.sim.arm.generate import generate_arm_dataset, recipe_key
+
+    if args.manifest:
+        raise TimidError("--manifest: committed recipes are multi-robot datasets; drop --domain arm")
+    config = get_arm_config(args.profile)
+    for problem in reopen_dataset(dataset_name(args.profile), recipe_key(config, args.seed), args.seed,
+                                  args.data_root):
+        print(f"redo: {problem}")
+    return generate_arm_dataset(args.profile, root=args.data_root, seed=args.seed, workers=args.workers,
+                                progress=not args.no_progress, force=args.force)
 
 
 def run(args) -> int:
     from timid import paths
     from timid.profiles import get_profile
 
-    if args.manifest:
+    if args.domain == "arm":
+        manifest = generate_arm(args)
+    elif args.manifest:
         from timid.sim.recipes import rebuild
 
         manifest = rebuild(args.manifest, root=args.data_root, workers=args.workers,
