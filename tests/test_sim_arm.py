@@ -18,6 +18,7 @@ from timid.sim.arm.config import ArmConfig, check_config
 from timid.sim.arm.generate import generate_arm_dataset, recipe_key, run_episode
 from timid.sim.arm.jobs import plan_arm_jobs
 from timid.sim.arm.labels import GRASP
+from timid.sim.arm.probe import food_mask, frame_statistics, probe_auc
 from timid.sim.arm.scene import ArmScene, Placement, look
 from timid.sim.arm.script import MISTAKES, Mistake
 from timid.sim.record import read_video
@@ -72,11 +73,6 @@ def test_dataset_follows_the_manifest_contract(built):
     assert kinds == {None, *MISTAKES}
 
 
-def _food_mask(frame: np.ndarray) -> np.ndarray:
-    r, g, b = (frame[..., i].astype(int) for i in range(3))
-    return (r > 100) & (b < 0.25 * r) & (g < 0.6 * r)
-
-
 def test_food_is_drawn_where_the_simulation_says(built):
     """In labelled frames, the food's orange pixels sit at its simulated position projected into each view."""
     root, manifest = built
@@ -92,7 +88,7 @@ def test_food_is_drawn_where_the_simulation_says(built):
                 video = read_video(paths.video_path(NAME, ep.id, view, root))
                 for i in frames[::3]:
                     checked += 1
-                    ys, xs = np.nonzero(_food_mask(video[i]))
+                    ys, xs = np.nonzero(food_mask(video[i]))
                     if len(xs) < 3:  # the hand may hide the food in one view
                         continue
                     seen += 1
@@ -150,3 +146,13 @@ def test_cli_generates_arm_data_under_its_own_name_and_refuses_a_foreign_recipe(
     assert len(errors) == 2
     assert errors[0].startswith(f"timid generate: error: {paths.dataset_dir(NAME, root)}: ") and "--force" in errors[0]
     assert errors[1].startswith("timid generate: error: --manifest:")
+
+
+def test_frame_probe_reads_the_food_and_scores_the_test_frames(built):
+    root, manifest = built
+    frames = np.zeros((2, 10, 10, 3), np.uint8)
+    frames[1, 2:4, 6:8] = (230, 100, 10)  # a 2 x 2 patch of food orange
+    stats = frame_statistics(frames)
+    assert stats[0, :3].tolist() == [0, -1, -1]
+    assert stats[1, :3] == pytest.approx([0.04, 0.25, 0.65])
+    assert 0 <= probe_auc(manifest, root) <= 1
