@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-from timid.checkpointing import AtomicCheckpointIO, replacing, rng_states, set_rng_states
+from timid.checkpointing import (
+    AtomicCheckpointIO,
+    ExactResume,
+    replacing,
+    rng_states,
+    set_rng_states,
+)
 from timid.errors import TimidError
 
 
@@ -86,3 +92,35 @@ def test_a_killed_runs_folder_is_removed_by_the_next(tmp_path):
     with replacing(tmp_path / "run") as new:
         (new / "x").write_text("1")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+class _Trainer:
+    """What :class:`ExactResume` reads of a Trainer, recording the epochs it saves."""
+
+    def __init__(self, max_epochs: int) -> None:
+        self.max_epochs, self.saved = max_epochs, []
+        self.current_epoch, self.should_stop = 0, False
+
+    def save_checkpoint(self, path, weights_only=False) -> None:
+        self.saved.append(self.current_epoch)
+
+
+@pytest.mark.parametrize("max_epochs, every, stop_after, saved", [
+    (12, 5, None, [4, 9, 11]),  # every fifth epoch, and the last one
+    (10, 5, None, [4, 9]),  # the last epoch is a fifth one: saved once
+    (12, 1, None, list(range(12))),
+    (12, 5, 6, [4, 6]),  # stopped early (should_stop): the epoch it stops at
+])
+def test_last_checkpoint_every_n_epochs_and_at_the_end(max_epochs, every, stop_after, saved):
+    trainer, callback = _Trainer(max_epochs), ExactResume("last.ckpt", every_n_epochs=every)
+    for epoch in range(max_epochs):
+        trainer.current_epoch, trainer.should_stop = epoch, epoch == stop_after
+        callback.on_train_epoch_end(trainer, None)
+        if trainer.should_stop:
+            break
+    assert trainer.saved == saved
+
+
+def test_exact_resume_needs_a_positive_interval():
+    with pytest.raises(ValueError, match="every_n_epochs"):
+        ExactResume("last.ckpt", every_n_epochs=0)

@@ -4,8 +4,10 @@
   :func:`timid.io.atomic_path` (a temporary file in the destination folder,
   fsynced, renamed) and reading weights-only: a checkpoint is never half there
   and loading one never runs code from it.
-* :class:`ExactResume` writes ``last.ckpt`` at the end of every training epoch
-  (after validation) and puts the random states in it: Python's, NumPy's and
+* :class:`ExactResume` writes ``last.ckpt`` at the end of every fifth training
+  epoch and of the last one (after validation; a checkpoint of TIMID with its
+  optimiser state is ~60 MB, and writing one every epoch cost ~10 % of a default
+  training) and puts the random states in it: Python's, NumPy's and
   torch's (CPU and CUDA), which drive dropout, the training crop and the
   sampler's shuffle (its seed is drawn from torch's generator as each epoch
   starts). Lightning's checkpoint holds the rest: weights, optimiser, scheduler,
@@ -87,13 +89,19 @@ def set_rng_states(states: dict[str, Any]) -> None:
 
 
 class ExactResume(Callback):
-    """``last.ckpt`` after every training epoch, carrying the random states (see the module)."""
+    """``last.ckpt`` every ``every_n_epochs`` training epochs and after the last one,
+    carrying the random states (see the module); a killed run loses at most
+    ``every_n_epochs - 1`` epochs."""
 
-    def __init__(self, path: str | os.PathLike) -> None:
-        self.path = Path(path)
+    def __init__(self, path: str | os.PathLike, every_n_epochs: int = 5) -> None:
+        if every_n_epochs < 1:
+            raise ValueError(f"every_n_epochs must be at least 1, not {every_n_epochs}")
+        self.path, self.every_n_epochs = Path(path), every_n_epochs
 
     def on_train_epoch_end(self, trainer, pl_module) -> None:
-        trainer.save_checkpoint(self.path, weights_only=False)  # said: Lightning logs otherwise
+        epoch = trainer.current_epoch + 1  # epochs done
+        if epoch % self.every_n_epochs == 0 or epoch >= trainer.max_epochs or trainer.should_stop:
+            trainer.save_checkpoint(self.path, weights_only=False)  # said: Lightning logs otherwise
 
     def on_save_checkpoint(self, trainer, pl_module, checkpoint: dict[str, Any]) -> None:
         checkpoint[RNG_KEY] = rng_states()

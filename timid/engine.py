@@ -90,7 +90,8 @@ def training_items(cls: type[MistakeModel], variant: str, data: TrainingData) ->
 def checkpoint_callbacks(module: MistakeModel, out_dir: Path) -> tuple[ModelCheckpoint, ExactResume]:
     """The one place checkpoints are saved: ``best.ckpt``, chosen by the model's
     :meth:`~MistakeModel.checkpoint_monitor` (the last epoch when none), and ``last.ckpt``
-    after every epoch with the random states (:class:`timid.checkpointing.ExactResume`)."""
+    every fifth epoch and after the last, with the random states
+    (:class:`timid.checkpointing.ExactResume`)."""
     monitor = module.checkpoint_monitor()
     metric, mode = monitor if monitor else (None, "min")
     best = ModelCheckpoint(dirpath=out_dir / "checkpoints", filename="best", monitor=metric,
@@ -114,7 +115,7 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
     Settings come from the model's section of the profile (``epochs`` and
     ``overrides`` replace its fields); features from the profile's ``features``
     section unless ``backbone``/``prompt_encoder`` are given. With ``resume`` the
-    run continues exactly from ``<out>/checkpoints/last.ckpt`` (written after every
+    run continues exactly from ``<out>/checkpoints/last.ckpt`` (written every fifth
     epoch with the random states, :mod:`timid.checkpointing`), starts when there is
     none, and does nothing for a finished run (``metrics.json`` there: its result is
     returned with ``already_finished``). ``force`` trains again in a new folder that

@@ -269,8 +269,9 @@ class MistakeModel(L.LightningModule):
 
     @staticmethod
     def adam_cosine(parameters, lr: float, epochs: int) -> dict[str, Any]:
-        """Adam at ``lr``, cosine schedule over ``epochs`` (a Lightning optimiser config)."""
-        optimizer = torch.optim.Adam(parameters, lr=lr)
+        """Adam at ``lr`` (fused: one kernel per step instead of several per tensor),
+        cosine schedule over ``epochs`` (a Lightning optimiser config)."""
+        optimizer = torch.optim.Adam(parameters, lr=lr, fused=True)
         schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=max(1, epochs))
         return {"optimizer": optimizer, "lr_scheduler": schedule}
 

@@ -102,4 +102,4 @@ class LSTMAEModule(MistakeModel):
         self._normal_errors.clear()
 
     def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.recipe.lr)
+        return torch.optim.Adam(self.parameters(), lr=self.recipe.lr, fused=True)
