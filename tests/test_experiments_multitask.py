@@ -26,6 +26,20 @@ def test_the_grid_shares_the_per_task_runs_and_adds_together_and_unseen():
     normal = {(c.model, c.variant) for c in mt.normal_only_cells("tiny")}
     assert normal == {("timid", "full"), ("lstm_ae", "default"), ("timid_pseudo", "mixed"),
                       ("timid_pseudo", "reorder"), ("timid_pseudo", "overlap")}
+    default = {(c.model, c.variant) for c in mt.normal_only_cells("default")}
+    assert default == {("timid", "full"), ("lstm_ae", "default"), ("timid_pseudo", "mixed")}
+
+
+def test_a_synthesis_the_pseudo_model_lacks_is_an_error(monkeypatch):
+    from dataclasses import replace
+
+    from timid import profiles
+
+    tiny = profiles.PROFILES["tiny"]
+    monkeypatch.setitem(profiles.PROFILES, "tiny", replace(
+        tiny, experiments=replace(tiny.experiments, synthesis=("shuffle",))))
+    with pytest.raises(ValueError, match="no synthesis 'shuffle'"):
+        mt.normal_only_cells("tiny")
 
 
 def record(task, seed, test):

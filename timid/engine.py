@@ -89,13 +89,15 @@ def training_items(cls: type[MistakeModel], variant: str, data: TrainingData) ->
 
 def checkpoint_callbacks(module: MistakeModel, out_dir: Path) -> tuple[ModelCheckpoint, ExactResume]:
     """The one place checkpoints are saved: ``best.ckpt``, chosen by the model's
-    :meth:`~MistakeModel.checkpoint_monitor` (the last epoch when none), and ``last.ckpt``
+    :meth:`~MistakeModel.checkpoint_monitor` (the last epoch when none; weights and
+    hyper-parameters only, a third of a resumable checkpoint), and ``last.ckpt``
     every fifth epoch and after the last, with the random states
     (:class:`timid.checkpointing.ExactResume`)."""
     monitor = module.checkpoint_monitor()
     metric, mode = monitor if monitor else (None, "min")
     best = ModelCheckpoint(dirpath=out_dir / "checkpoints", filename="best", monitor=metric,
-                           mode=mode, save_last=False, enable_version_counter=False)
+                           mode=mode, save_last=False, save_weights_only=True,
+                           enable_version_counter=False)
     return best, ExactResume(out_dir / "checkpoints" / "last.ckpt")
 
 

@@ -61,6 +61,8 @@ class ExperimentConfig:
 
     seeds: int = 3  # training seeds of every configuration (the data are generated once)
     ablation_tasks: tuple[str, ...] | None = None  # tasks of the ablations; None: every task
+    # timid_pseudo's synthesis variants in chapter 09's normal-only comparison; None: every one
+    synthesis: tuple[str, ...] | None = None
     jobs: int = 1  # training cells run at once, each in its own process (timid.experiments.grid)
 
 
@@ -115,8 +117,9 @@ PROFILES: dict[str, Profile] = {
         # training videos; on our ~120, batches of 16 keep ~8 (one batch of 128 would give 1).
         pel4vad=PEL4VADSettings(batch_size=16),
         # two single-threaded trainings at once: ~2x the cells per hour of one on both cores;
-        # the ablations on ordering only, the task whose mistakes are about order
-        experiments=ExperimentConfig(jobs=2, ablation_tasks=("ordering",)),
+        # the ablations on ordering only, the task whose mistakes are about order; of the
+        # normal-only TIMID only the mixed synthesis (reorder and overlap alone: tiny, paper)
+        experiments=ExperimentConfig(jobs=2, ablation_tasks=("ordering",), synthesis=("mixed",)),
     ),
     "paper": Profile(
         name="paper",

@@ -9,7 +9,8 @@ are read back and chapters share runs):
 * **unseen**: leave-one-task-out (``all-but-<task>``), tested on the held-out task given
   only its prompts;
 * **normal only**: the models that never see a mistake video, the LSTM auto-encoder and
-  TIMID from pseudo-mistakes (every synthesis variant), beside weakly supervised TIMID.
+  TIMID from pseudo-mistakes (the synthesis variants of the profile's
+  ``experiments.synthesis``), beside weakly supervised TIMID.
 
 Every number is a mean ± std over the profile's seeds; a gap is a win only when the two
 intervals do not overlap (:mod:`timid.experiments.stats`).
@@ -33,8 +34,7 @@ from timid.profiles import get_profile
 
 SETTINGS = ("per task", "together", "unseen")
 WEAK = ("timid", "full")
-NORMAL_ONLY = (("lstm_ae", "default"), ("timid_pseudo", "mixed"), ("timid_pseudo", "reorder"),
-               ("timid_pseudo", "overlap"))
+PSEUDO = "timid_pseudo"
 OVERALL = "overall"
 #: Prompt encoders of the comparison: MiniLM ships with the package, CLIP needs its weights.
 ENCODERS = ("minilm", "clip")
@@ -57,9 +57,23 @@ def prompt_cells(profile: str) -> list[Cell]:
     return grid([profile], [WEAK], keys, seeds(profile))
 
 
+def normal_only(profile: str) -> list[tuple[str, str]]:
+    """The normal-only (model, variant) pairs of ``profile``: the LSTM auto-encoder and
+    TIMID from pseudo-mistakes with each synthesis of ``experiments.synthesis`` (None: all)."""
+    from timid.models import get_spec
+
+    chosen = get_profile(profile).experiments.synthesis
+    variants = get_spec(PSEUDO).variants
+    unknown = sorted(set(chosen or ()) - set(variants))
+    if unknown:
+        raise ValueError(f"profile {profile!r}: {PSEUDO} has no synthesis {unknown[0]!r} "
+                         f"(choose from: {', '.join(variants)})")
+    return [("lstm_ae", "default"), *((PSEUDO, v) for v in variants if chosen is None or v in chosen)]
+
+
 def normal_only_cells(profile: str) -> list[Cell]:
     """The normal-only models and weakly supervised TIMID, per task."""
-    return grid([profile], [WEAK, *NORMAL_ONLY], tasks_of(profile), seeds(profile))
+    return grid([profile], [WEAK, *normal_only(profile)], tasks_of(profile), seeds(profile))
 
 
 def setting(key: str) -> str:
@@ -223,10 +237,10 @@ def normal_only_comparison(summary: pd.DataFrame, metric: str = "F1", domain: st
     for task, group in rows.groupby("task", sort=False):
         index = {(r["model"], r["variant"]): r for _, r in group.iterrows()}
         weak = index.get(WEAK)
-        for pair in NORMAL_ONLY:
-            r = index.get(pair)
-            if r is None:
+        for pair in index:
+            if pair == WEAK:
                 continue
+            r = index[pair]
             out.append({"task": task, "normal only": "/".join(pair),
                         "normal-only": mean_std(r["mean"], r["std"], int(r["n"]), scale),
                         "weak TIMID": "-" if weak is None else
