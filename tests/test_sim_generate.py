@@ -326,3 +326,17 @@ def test_cli_generate_takes_force():
 
     assert build_parser().parse_args(["generate", "--force"]).force
     assert not build_parser().parse_args(["generate"]).force
+
+
+def test_the_two_episodes_of_a_pair_share_one_search_and_take_one_class_each():
+    config = SMALL.dataset
+    normal, mistake = plan_jobs(config, seed=3)[:2]
+    assert (normal.seed, normal.label, mistake.label) == (mistake.seed, 0, 1)
+    gen.pair_executions.cache_clear()
+    _, _, normal_trace, tried = gen.simulate(normal, config)
+    _, _, mistake_trace, tried_again = gen.simulate(mistake, config)
+    assert gen.pair_executions.cache_info().hits == 1 and tried == tried_again
+    task = get_task(normal.task)
+    assert task.satisfied(normal_trace) and not task.satisfied(mistake_trace)
+    # the pool hands each worker the two adjacent jobs of a pair together
+    assert gen.CHUNK == 2 and all(a.seed == b.seed for a, b in zip(*[iter(plan_jobs(config, 3))] * 2))

@@ -18,7 +18,7 @@ import signal
 import tempfile
 from contextlib import contextmanager
 from dataclasses import asdict
-from functools import cache
+from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +42,7 @@ MAX_CONTENTS = 40  # contents drawn for a pair before giving up
 MAX_SCHEDULES = 40  # schedules drawn per content to find a normal and a mistake execution
 START_JITTER = 0.03  # metres around each depot slot
 MAX_IDLE_SHARE = 0.3  # the most of an execution's frames in which no robot moves
+CHUNK = 2  # jobs a worker takes at once: the two episodes of a pair, adjacent in plan_jobs
 
 
 def source_digest() -> str:
@@ -119,22 +120,31 @@ def simulate(job: EpisodeJob, config: DatasetConfig):
 
     The two jobs of a pair share a seed: both draw the same contents and
     schedules, keep the first content that gave a normal and a mistake
-    execution, and each takes the one of its class. An execution counts only
+    execution, and each takes the one of its class (the search runs once per
+    pair and process: :func:`pair_executions`). An execution counts only
     when every robot finished its object visits within the episode, the trace
     shows each visit apart (:func:`shows_every_visit`) and no robot moves in at
     most :data:`MAX_IDLE_SHARE` of its frames, so that no class is more often cut
     short or has its visits merged, and no video is mostly a still picture.
     """
-    task, layout = get_task(job.task), get_layouts(job.layout + 1)[job.layout]
-    navigator = _navigator(job.layout)
+    found, tried = pair_executions(job.task, job.layout, job.seed, config)
+    return (*found[job.label], tried)
+
+
+@lru_cache(maxsize=2)  # the jobs of a pair run one after the other in a worker (CHUNK)
+def pair_executions(task_name: str, layout_index: int, seed: int, config: DatasetConfig):
+    """The normal (0) and mistake (1) executions of a pair, as (plan, poses, trace), and the
+    number of schedules tried to find them (see :func:`simulate`)."""
+    task, layout = get_task(task_name), get_layouts(layout_index + 1)[layout_index]
+    navigator = _navigator(layout_index)
     objects = [label for label, _, _ in layout.objects]
     decoys = [name for name in layout.places() if name.startswith("decoy")]
     low, high = 1 - config.length_jitter, 1 + config.length_jitter
     tried = 0
     for attempt in range(MAX_CONTENTS):
-        rng = np.random.default_rng([job.seed, attempt])
+        rng = np.random.default_rng([seed, attempt])
         seconds = config.episode_seconds * rng.uniform(low, high)
-        content = sample_content(objects, decoys, config.robots, seconds, trip_seconds(job.layout), rng)
+        content = sample_content(objects, decoys, config.robots, seconds, trip_seconds(layout_index), rng)
         found = {}
         for _ in range(MAX_SCHEDULES):
             plan = sample_schedule(content, rng)
@@ -146,9 +156,10 @@ def simulate(job: EpisodeJob, config: DatasetConfig):
             if label is not None and label not in found:
                 found[label] = (plan, poses, trace)
                 if len(found) == 2:
-                    return (*found[job.label], tried)
-    raise TimidError(f"episode {job.id}: no plan content gave both a normal and a mistake execution "
-                     f"in {MAX_CONTENTS} tries; episodes of {config.episode_seconds} s may be too short")
+                    return found, tried
+    raise TimidError(f"{task_name} pair of seed {seed} in layout {layout_index}: no plan content "
+                     f"gave both a normal and a mistake execution in {MAX_CONTENTS} tries; episodes "
+                     f"of {config.episode_seconds} s may be too short")
 
 
 def render_views(job: EpisodeJob, config: DatasetConfig, poses: np.ndarray) -> dict[str, list[np.ndarray]]:
@@ -294,7 +305,7 @@ def generate_dataset(profile: Profile, root=None, seed: int = 0, workers: int | 
                     bar.update()
             else:
                 with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-                    for record in pool.imap_unordered(_run_packed, packed):
+                    for record in pool.imap_unordered(_run_packed, packed, chunksize=CHUNK):
                         records.append(record)
                         bar.update()
                     pool.close()  # the workers end by themselves: no SIGTERM (and its SystemExit
