@@ -43,7 +43,7 @@ def test_targets_are_judged_in_their_direction_and_the_page_shows_them():
     results = {"machine": {"cpu": "test cpu", "cores": 2},
                "sections": {"predict": {"real_time_factor": 12.0, "load_average_1min": 3.5},
                             "monitor": {"frames_per_second": 80.0, "latency_p99_ms": 40.0},
-                            "inference": {"timid_seconds": 0.3}}}
+                            "inference_timid": {"seconds": 0.3}}}
     rows = {row["section"] + "." + row["target"].split(":")[0]: row for row in target_rows(results)}
     predict = rows["predict.`timid predict`"]
     assert predict["met"] is True and predict["ratio"] == pytest.approx(1.2)

@@ -1,8 +1,12 @@
-"""Speed target: TIMID scores the whole default-profile test set in at most 1.2 s on 2 CPU cores.
+"""Speed target: TIMID and PEL4VAD each score the whole default-profile test set in at most
+1.2 s on 2 CPU cores (the paper's 0.02 min for TIMID on an RTX 5090); every other model that
+reads cached features is timed beside them.
 
 The test set is sized from the default profile (sim test executions times views, plus the
-shifted-domain videos), with the default backbone's 2560-d features (EfficientNet-Lite0 appearance + motion) and
-384-d MiniLM prompts.
+shifted-domain videos), with the default backbone's 2560-d features (EfficientNet-Lite0
+appearance + motion) and 384-d MiniLM prompts. Each model is built by its own
+``from_data`` with the default profile's settings, untrained (speed does not depend on the
+weights); the LSTM auto-encoder gets a calibration as its validation epoch would give it.
 """
 
 from __future__ import annotations
@@ -15,14 +19,16 @@ import pytest
 import torch
 
 from timid.benchmarks import PAPER_TEST_SET_SECONDS, record
+from timid.data import TrainingData
 from timid.engine import score_items
 from timid.features.segments import num_segments
-from timid.models.timid.config import TIMIDConfig
-from timid.models.timid.lightning_model import TIMIDModule
+from timid.models import MODELS, get_model
 from timid.profiles import get_profile
 
 TARGET_SECONDS = 1.2
+TARGET_MODELS = ("timid", "pel4vad")  # the issue's targets; the others are shown beside them
 FEATURE_DIM, TEXT_DIM = 2 * 1280, 384
+FEATURE_MODELS = tuple(name for name in MODELS if get_model(name).inputs == "features")
 
 
 @dataclass(frozen=True)
@@ -33,6 +39,7 @@ class InMemoryVideo:
     domain: str = "sim"
     segment_length: int = 16
     video_path: None = None
+    task: str = "mutex"
 
     def load_features(self):
         return self.features
@@ -41,29 +48,44 @@ class InMemoryVideo:
         return np.zeros(self.features.shape[1] * self.segment_length, dtype=np.uint8)
 
 
-def default_test_set():
-    data, train = get_profile("default").dataset, get_profile("default").train
+def default_test_set() -> list[InMemoryVideo]:
+    data = get_profile("default").dataset
     executions = data.layouts * data.plans_per_layout_task * len(data.tasks)
     videos = math.ceil(executions * data.test_fraction) * len(data.views) + \
         data.shifted_per_task * len(data.tasks)
     steps = num_segments(int(data.episode_seconds * data.fps))
     rng = np.random.default_rng(0)
-    return train, [InMemoryVideo(f"v{i}", i % 2, rng.normal(size=(1, steps, FEATURE_DIM))
-                                 .astype(np.float32)) for i in range(videos)]
+    return [InMemoryVideo(f"v{i}", i % 2, rng.normal(size=(1, steps, FEATURE_DIM))
+                          .astype(np.float32)) for i in range(videos)]
+
+
+def untrained(model: str, items: list[InMemoryVideo]):
+    """``model`` as its ``from_data`` builds it at the default profile, in eval mode."""
+    cls = get_model(model)
+    torch.manual_seed(0)
+    data = TrainingData("default", "mutex", train=items[:8], val=[], tests={"sim": items},
+                        prompts=np.random.default_rng(1).normal(size=(2, TEXT_DIM)).astype(np.float32))
+    module = cls.from_data(data, cls.settings(get_profile("default")), MODELS[model].variants[0])
+    if hasattr(module, "calibration"):
+        module.calibration.copy_(torch.tensor([1.0, 0.5], dtype=torch.float64))
+    return module.eval()
+
+
+@pytest.fixture(scope="module")
+def items():
+    return default_test_set()
 
 
 @pytest.mark.benchmark
-def test_default_test_set_inference_time():
-    config, items = default_test_set()
-    network = TIMIDConfig(FEATURE_DIM, TEXT_DIM, hidden_dim=config.hidden_dim,
-                          out_dim=config.out_dim, heads=config.heads)
-    module = TIMIDModule(network, task="mutex",
-                         prompts=np.zeros((2, TEXT_DIM), dtype=np.float32)).eval()
+@pytest.mark.parametrize("model", FEATURE_MODELS)
+def test_default_test_set_inference_time(model, items):
+    module = untrained(model, items)
     score_items(module, items[:2])  # warm-up
     _, seconds = min((score_items(module, items) for _ in range(3)), key=lambda r: r[1])
-    print(f"\n{len(items)} videos x {items[0].features.shape[1]} segments: {seconds:.3f} s")
-    record("inference", {"videos": len(items), "segments_per_video": items[0].features.shape[1],
-                         "timid_seconds": seconds, "paper_timid_seconds": PAPER_TEST_SET_SECONDS,
-                         "timid_over_paper": seconds / PAPER_TEST_SET_SECONDS,
-                         "threads": torch.get_num_threads()})
-    assert seconds <= TARGET_SECONDS
+    print(f"\n{model}: {len(items)} videos x {items[0].features.shape[1]} segments: {seconds:.3f} s")
+    record(f"inference_{model}", {
+        "videos": len(items), "segments_per_video": items[0].features.shape[1],
+        "seconds": seconds, "paper_timid_seconds": PAPER_TEST_SET_SECONDS,
+        "over_paper_timid": seconds / PAPER_TEST_SET_SECONDS, "threads": torch.get_num_threads()})
+    if model in TARGET_MODELS:
+        assert seconds <= TARGET_SECONDS
