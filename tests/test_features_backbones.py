@@ -155,6 +155,7 @@ def test_efficientnet_prepared_for_inference_computes_the_network_it_came_from(s
     symmetric = [m for m in prepared.modules() if isinstance(m, torch.nn.ZeroPad2d)
                  and len(set(m.padding)) == 1]
     assert not symmetric  # symmetric padding moved into the convolutions; the rest stays
+    assert all(m.inplace for m in prepared.modules() if isinstance(m, torch.nn.ReLU6))
     frames = torch.rand(4, 3, size, size, generator=torch.Generator().manual_seed(0))
     with torch.inference_mode():
         expected, got = original.extract_features(frames), prepared.extract_features(frames)

@@ -241,10 +241,11 @@ def prepare_for_inference(model: nn.Module) -> nn.Module:
     """EfficientNet-Lite in eval mode, changed in place to compute the same function faster.
 
     Every batch norm is folded into the convolution before it (weights scaled, a bias
-    added), and a convolution's TensorFlow "same" padding, when it is symmetric, becomes
-    the convolution's own padding instead of a separate zero-padding copy. Without this
-    the batch norms, the clamps of ReLU6 and the padding copies took 60 % of the
-    backbone's time on a CPU, the convolutions 40 %.
+    added), a convolution's TensorFlow "same" padding, when it is symmetric, becomes the
+    convolution's own padding instead of a separate zero-padding copy, and ReLU6 clamps
+    the convolution's output in place (nothing else reads it). Without this the batch
+    norms, the clamps and the padding copies took 60 % of the backbone's time on a CPU,
+    the convolutions 40 %.
     """
     owners = [(model, pairs) for pairs in [_STEM_HEAD_NORMS]] + \
         [(block, _BLOCK_NORMS) for block in model._blocks]
@@ -263,6 +264,9 @@ def prepare_for_inference(model: nn.Module) -> nn.Module:
             left, right, top, bottom = pad.padding
             if left == right and top == bottom:
                 conv.padding, conv.static_padding = (top, left), nn.Identity()
+    for activation in model.modules():
+        if isinstance(activation, nn.ReLU6):
+            activation.inplace = True
     return model
 
 
