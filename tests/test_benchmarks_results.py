@@ -56,6 +56,12 @@ def test_targets_are_judged_in_their_direction_and_the_page_shows_them():
         in page
     assert "not measured" in page and "![scaling](images/scaling.png)" in page
     assert "test cpu, 2 cores" in page
+    assert "below the ceiling" not in page  # no account without its measurement
+    results["sections"]["backbone_time"] = {
+        "depthwise_flop_share": 0.05, "depthwise_time_share": 0.4,
+        "elementwise_time_share": 0.25, "dense_conv_time_share": 0.35}
+    account = render_page(results)
+    assert "do 5% of its FLOPs but take 40% of its time" in account and "another 25%" in account
 
 
 

@@ -153,6 +153,26 @@ def _load_note(results: dict[str, Any], machine_info: dict[str, Any]) -> list[st
             ""]
 
 
+def _backbone_account(time_shares: dict[str, Any] | None) -> list[str]:
+    """What keeps the backbone below the matmul ceiling, from the ``backbone_time`` section."""
+    if not time_shares:
+        return []
+    return ["", "## What keeps the backbone below the ceiling", "",
+            "EfficientNet-Lite0 is made of depthwise-separable convolutions. Its depthwise "
+            f"convolutions do {time_shares['depthwise_flop_share']:.0%} of its FLOPs but take "
+            f"{time_shares['depthwise_time_share']:.0%} of its time: each output value is a "
+            "few multiply-adds over a small window of one channel, so they wait on memory, "
+            "not on arithmetic. Element-wise work (ReLU6 clamps, the padding copies of the "
+            "strided convolutions, residual additions, pooling) takes another "
+            f"{time_shares['elementwise_time_share']:.0%}. Only the dense convolutions (1x1 "
+            "and the stem), matrix products that can come near the ceiling, take "
+            f"{time_shares['dense_conv_time_share']:.0%}. The ceiling is that of large square "
+            "matrix products; reaching half of it would need the element-wise work fused into "
+            "the convolutions by a graph compiler, which this project does not use. Batch "
+            "norms are already folded into the convolutions and symmetric padding moved into "
+            "them (`timid.features.backbones.prepare_for_inference`)."]
+
+
 def render_page(results: dict[str, Any], figure: str | None = None) -> str:
     """The book's performance page (Markdown) for a results dict."""
     machine_info = results.get("machine", {})
@@ -172,6 +192,7 @@ def render_page(results: dict[str, Any], figure: str | None = None) -> str:
         met = {True: "yes", False: "**no**", None: "not measured"}[row["met"]]
         lines.append(f"| {row['target']} | {row['goal']} | {_number(row['measured'])} | "
                      f"{_number(row['ratio'])} | {met} | {_number(row['load_average_1min'])} |")
+    lines += _backbone_account(results.get("sections", {}).get("backbone_time"))
     lines += ["", "## Every figure", ""]
     for section, figures in sorted(results.get("sections", {}).items()):
         lines += [f"### {section}", "", "| figure | value |", "| --- | --- |"]

@@ -81,3 +81,55 @@ def test_default_profile_extraction_fits_in_ten_minutes(tmp_path):
           f"{summary['seconds']:.1f} s ({summary['video_frames_per_second']:.0f} video frames/s); "
           f"{per_video:.2f} s per video; {videos} videos -> {total / 60:.1f} min")
     assert total <= 600
+
+
+def test_where_the_backbone_time_goes():
+    """The account of the ceiling share: the time and FLOP shares of the backbone's parts.
+
+    Convolutions are told apart by their weights' shape: a depthwise one has one input
+    channel per group (``(C, 1, k, k)``); everything that is not a convolution (clamps,
+    padding copies, additions, pooling) is element-wise work on whole activations.
+    """
+    from torch.profiler import ProfilerActivity, profile
+
+    backbone = backbone_for(DEFAULT.features)
+    size = DEFAULT.features.input_size
+    frames = torch.rand(DEFAULT.features.batch_size, 3, size, size)
+    if backbone.channels_last:
+        frames = frames.contiguous(memory_format=torch.channels_last)
+    with torch.inference_mode():
+        backbone.embed_frames(frames)  # warm-up
+        with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
+            backbone.embed_frames(frames)
+    leaf = [e for e in prof.key_averages(group_by_input_shape=True)
+            if e.key not in ("aten::conv2d", "aten::convolution", "aten::_convolution")]
+    total = sum(e.self_cpu_time_total for e in leaf)
+
+    def is_depthwise(event) -> bool:
+        weight = event.input_shapes[1] if len(event.input_shapes) > 1 else []
+        return len(weight) == 4 and weight[1] == 1 and weight[0] > 1
+
+    convolutions = [e for e in leaf if "convolution" in e.key]
+    depthwise = sum(e.self_cpu_time_total for e in convolutions if is_depthwise(e))
+    dense = sum(e.self_cpu_time_total for e in convolutions) - depthwise
+    flops = {"depthwise": 0, "dense": 0}
+
+    def count(module, inputs, output):
+        kind = "depthwise" if module.groups > 1 and module.groups == module.in_channels else "dense"
+        flops[kind] += 2 * output.numel() * module.in_channels // module.groups * \
+            module.kernel_size[0] * module.kernel_size[1]
+
+    hooks = [m.register_forward_hook(count) for m in backbone.model.modules()
+             if isinstance(m, torch.nn.Conv2d)]
+    with torch.inference_mode():
+        backbone.embed_frames(frames[:1])
+    for hook in hooks:
+        hook.remove()
+    figures = {"depthwise_time_share": depthwise / total, "dense_conv_time_share": dense / total,
+               "elementwise_time_share": 1 - (depthwise + dense) / total,
+               "depthwise_flop_share": flops["depthwise"] / sum(flops.values()),
+               "batch": DEFAULT.features.batch_size, "input_size": size,
+               "threads": torch.get_num_threads()}
+    record("backbone_time", figures)
+    print("\n" + ", ".join(f"{k} {v:.2f}" for k, v in figures.items()))
+    assert 0 < figures["depthwise_flop_share"] < 1 and 0 <= figures["elementwise_time_share"] < 1
