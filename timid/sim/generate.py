@@ -8,29 +8,22 @@ The manifest, with a sha256 per file, is written once every episode is done.
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import json
 import math
-import multiprocessing
-import shutil
-import signal
-import tempfile
-from contextlib import contextmanager
 from dataclasses import asdict
 from functools import cache, lru_cache
-from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from timid import __version__, paths
 from timid.errors import TimidError
-from timid.io import atomic_save_npy, atomic_write_json, read_json, sha256_file
-from timid.manifest import Episode, Manifest, save_manifest
+from timid.io import atomic_save_npy, atomic_write_json
+from timid.manifest import Episode, Manifest
 from timid.profiles import DatasetConfig, Profile
 from timid.sim import layouts as layout_facts
 from timid.sim import motion
+from timid.sim.driver import drive, finished_frames
 from timid.sim.episodes import EpisodeJob, plan_jobs
 from timid.sim.layouts import depot_slots, get_layouts
 from timid.sim.plans import classify, sample_content, sample_schedule, shows_every_visit
@@ -186,22 +179,11 @@ def episode_record(job: EpisodeJob, config: DatasetConfig, n_frames: int) -> Epi
                    plan=job.plan, seed=job.seed)
 
 
-def _finished(job: EpisodeJob, config: DatasetConfig, name: str, root) -> Episode | None:
-    trace_file = paths.trace_path(name, job.id, root)
-    if not trace_file.exists():
-        return None
-    files = [paths.labels_path(name, job.id, root)] + [
-        paths.video_path(name, job.id, view, root) for view in views_of(job, config)]
-    if not all(f.exists() for f in files):
-        return None
-    return episode_record(job, config, int(read_json(trace_file)["n_frames"]))
-
-
 def run_episode(job: EpisodeJob, config: DatasetConfig, name: str, root: str, key: str) -> Episode:
     """Produce one episode's files (or reuse them when already finished)."""
-    done = _finished(job, config, name, root)
+    done = finished_frames(name, job.id, views_of(job, config), root)
     if done is not None:
-        return done
+        return episode_record(job, config, done)
     plan, poses, trace, schedules = simulate(job, config)
     task = get_task(job.task)
     labels = task.frame_labels(trace)
@@ -219,56 +201,6 @@ def run_episode(job: EpisodeJob, config: DatasetConfig, name: str, root: str, ke
     return record
 
 
-def _run_packed(packed) -> Episode:
-    return run_episode(*packed)
-
-
-def _raise_exit(signum, frame):
-    raise SystemExit(128 + signum)
-
-
-def _worker_init() -> None:
-    """A worker ends when the parent dies (any signal) and cleans its partial files on SIGTERM."""
-    signal.signal(signal.SIGTERM, _raise_exit)
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: the pool's terminate() on SIGTERM still applies
-        pass
-
-
-@contextmanager
-def _terminate_on_sigterm():
-    """Turn SIGTERM into SystemExit in the parent, so the worker pool is terminated on the way out."""
-    previous = signal.signal(signal.SIGTERM, _raise_exit)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
-def check_writable(folder: Path) -> None:
-    """Fail early, before any work, when ``folder`` cannot be written."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe."):
-            pass
-    except OSError as err:
-        raise TimidError(f"{folder}: cannot write the dataset here ({err.strerror or err})") from None
-
-
-DATA_PARTS = ("videos", "labels", "traces")
-
-
-def stale_episodes(name: str, root, key: str) -> list[str]:
-    """Episodes on disk made from another recipe (config, seed or generator code)."""
-    folder = paths.dataset_dir(name, root) / "traces"
-    stale = []
-    for file in sorted(folder.glob("*.json")) if folder.is_dir() else []:
-        if read_json(file).get("recipe") != key:
-            stale.append(file.stem)
-    return stale
-
-
 def generate_dataset(profile: Profile, root=None, seed: int = 0, workers: int | None = None,
                      progress: bool = True, force: bool = False) -> Manifest:
     """Generate (or finish) the dataset of ``profile`` under the data root; returns its manifest.
@@ -278,53 +210,10 @@ def generate_dataset(profile: Profile, root=None, seed: int = 0, workers: int | 
     with ``force``, the dataset is removed and generated anew.
     """
     config = profile.dataset
-    jobs = plan_jobs(config, seed)
-    root = str(paths.data_root(root))
-    name = profile.name
-    base = paths.dataset_dir(name, root)
-    key = recipe_key(config, seed)
-    stale = stale_episodes(name, root, key)
-    if stale and not force:
-        raise TimidError(f"{base}: {len(stale)} episodes (e.g. {stale[0]}) were made by another config, seed "
-                         "or generator code; rerun with --force to regenerate the dataset, or choose "
-                         "another data root")
-    if stale:
-        for part in DATA_PARTS:
-            shutil.rmtree(base / part, ignore_errors=True)
-        paths.manifest_path(name, root).unlink(missing_ok=True)
-    check_writable(base)
-    workers = max(1, int(workers or config.workers or 1))
-    packed = [(job, config, name, root, key) for job in jobs]
-    bar = tqdm(total=len(jobs), desc=f"dataset {name}", unit="episode", disable=not progress)
-    records: list[Episode] = []
-    try:
-        with _terminate_on_sigterm():
-            if workers == 1:
-                for item in packed:
-                    records.append(_run_packed(item))
-                    bar.update()
-            else:
-                with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-                    for record in pool.imap_unordered(_run_packed, packed, chunksize=CHUNK):
-                        records.append(record)
-                        bar.update()
-                    pool.close()  # the workers end by themselves: no SIGTERM (and its SystemExit
-                    pool.join()   # report) from the pool's terminate() on the way out
-    finally:
-        bar.close()
-    order = {job.id: i for i, job in enumerate(jobs)}
-    records.sort(key=lambda ep: order[ep.id])
-    files = {}
-    for ep in records:
-        for file in [paths.labels_path(name, ep.id, root), paths.trace_path(name, ep.id, root)] + [
-                paths.video_path(name, ep.id, view, root) for view in ep.views]:
-            files[file.relative_to(base).as_posix()] = sha256_file(file)
-    manifest = Manifest(
-        name=name, episodes=records, files=files, seed=seed, code_version=code_version(),
-        config=recipe_config(profile, seed),
-    )
-    save_manifest(manifest, root)
-    return manifest
+    return drive(profile.name, plan_jobs(config, seed), run_episode, config, root=root,
+                 key=recipe_key(config, seed), seed=seed, workers=workers or config.workers,
+                 code_version=code_version(), manifest_config=recipe_config(profile, seed),
+                 progress=progress, force=force, chunk=CHUNK)
 
 
 def dataset_config_from(data: dict) -> DatasetConfig:

@@ -10,22 +10,18 @@ from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing
-import shutil
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from timid import __version__, paths
-from timid.errors import TimidError
-from timid.io import atomic_save_npy, atomic_write_json, read_json, sha256_file
-from timid.manifest import Episode, Manifest, save_manifest
+from timid.io import atomic_save_npy, atomic_write_json
+from timid.manifest import Episode, Manifest
 from timid.sim.arm import episode as arm_episode
 from timid.sim.arm.config import ArmConfig, check_config, dataset_name, get_arm_config
 from timid.sim.arm.jobs import TASK, ArmJob, plan_arm_jobs
-from timid.sim.generate import DATA_PARTS, _terminate_on_sigterm, _worker_init, check_writable, stale_episodes
+from timid.sim.driver import drive, finished_frames
 from timid.sim.record import write_video
 
 PACKAGE = Path(__file__).resolve().parent
@@ -54,20 +50,11 @@ def episode_record(job: ArmJob, config: ArmConfig, n_frames: int) -> Episode:
                    n_frames=n_frames, fps=config.fps, views=tuple(config.views), plan=job.index, seed=job.seed)
 
 
-def _finished(job: ArmJob, config: ArmConfig, name: str, root) -> Episode | None:
-    trace = paths.trace_path(name, job.id, root)
-    files = [trace, paths.labels_path(name, job.id, root)] + [
-        paths.video_path(name, job.id, view, root) for view in config.views]
-    if not all(f.exists() for f in files):
-        return None
-    return episode_record(job, config, int(read_json(trace)["n_frames"]))
-
-
 def run_episode(job: ArmJob, config: ArmConfig, name: str, root: str, key: str) -> Episode:
     """Produce one episode's files (or reuse them when already finished)."""
-    done = _finished(job, config, name, root)
+    done = finished_frames(name, job.id, config.views, root)
     if done is not None:
-        return done
+        return episode_record(job, config, done)
     ex = arm_episode.run(job, config)
     for view, frames in ex.frames.items():
         write_video(paths.video_path(name, job.id, view, root), frames, config.fps)
@@ -84,56 +71,14 @@ def run_episode(job: ArmJob, config: ArmConfig, name: str, root: str, key: str) 
     return episode_record(job, config, len(ex.trace))
 
 
-def _run_packed(packed) -> Episode:
-    return run_episode(*packed)
-
-
 def generate_arm_dataset(profile: str, root=None, seed: int = 0, workers: int | None = None,
                          progress: bool = True, force: bool = False, config: ArmConfig | None = None) -> Manifest:
     """Generate (or finish) the arm dataset of ``profile``; ``config`` replaces the profile's."""
     config = config or get_arm_config(profile)
     check_config(config)
-    jobs = plan_arm_jobs(config, seed)
-    root = str(paths.data_root(root))
-    name = dataset_name(profile)
-    base = paths.dataset_dir(name, root)
     key = recipe_key(config, seed)
-    stale = stale_episodes(name, root, key)
-    if stale and not force:
-        raise TimidError(f"{base}: {len(stale)} episodes (e.g. {stale[0]}) were made by another config, seed "
-                         "or generator code; rerun with --force to regenerate the dataset, or choose "
-                         "another data root")
-    if stale:
-        for part in DATA_PARTS:
-            shutil.rmtree(base / part, ignore_errors=True)
-        paths.manifest_path(name, root).unlink(missing_ok=True)
-    check_writable(base)
-    workers = max(1, int(workers or config.workers))
-    packed = [(job, config, name, root, key) for job in jobs]
-    records: list[Episode] = []
-    with tqdm(total=len(jobs), desc=f"dataset {name}", unit="episode", disable=not progress) as bar, \
-            _terminate_on_sigterm():
-        if workers == 1:
-            for item in packed:
-                records.append(_run_packed(item))
-                bar.update()
-        else:
-            with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-                for record in pool.imap_unordered(_run_packed, packed):
-                    records.append(record)
-                    bar.update()
-                pool.close()
-                pool.join()
-    order = {job.id: i for i, job in enumerate(jobs)}
-    records.sort(key=lambda ep: order[ep.id])
-    files = {}
-    for ep in records:
-        for file in [paths.labels_path(name, ep.id, root), paths.trace_path(name, ep.id, root)] + [
-                paths.video_path(name, ep.id, view, root) for view in ep.views]:
-            files[file.relative_to(base).as_posix()] = sha256_file(file)
-    config_json = json.loads(json.dumps({"profile": profile, "domain": "arm", "arm": asdict(config),
-                                         "recipe": key}))
-    manifest = Manifest(name=name, episodes=records, files=files, seed=seed, code_version=code_version(),
-                        config=config_json)
-    save_manifest(manifest, root)
-    return manifest
+    manifest_config = json.loads(json.dumps({"profile": profile, "domain": "arm", "arm": asdict(config),
+                                             "recipe": key}))
+    return drive(dataset_name(profile), plan_arm_jobs(config, seed), run_episode, config, root=root, key=key,
+                 seed=seed, workers=workers or config.workers, code_version=code_version(),
+                 manifest_config=manifest_config, progress=progress, force=force)
