@@ -13,7 +13,7 @@ from timid.errors import TimidError
 from timid.io import read_json
 from timid.manifest import load_manifest
 from timid.sim.arm import episode as arm_episode
-from timid.sim.arm.cameras import ArmRenderer
+from timid.sim.arm.cameras import arm_renderer
 from timid.sim.arm.config import ArmConfig, check_config
 from timid.sim.arm.generate import generate_arm_dataset, recipe_key, run_episode
 from timid.sim.arm.jobs import plan_arm_jobs
@@ -83,7 +83,7 @@ def test_food_is_drawn_where_the_simulation_says(built):
         states = np.asarray(trace["states"])
         frames = [i for i, p in enumerate(trace["propositions"]) if labels[i] or "held" in p]
         with ArmScene(Placement(**trace["placement"]), look(trace["light"], 0.6, 0.4)) as scene:
-            renderer = ArmRenderer(scene, CONFIG.image_size)
+            renderer = arm_renderer(scene, CONFIG.image_size)
             for view in ep.views:
                 video = read_video(paths.video_path(NAME, ep.id, view, root))
                 for i in frames[::3]:

@@ -70,16 +70,21 @@ SHIFTED_SENSOR = Sensor(noise_std=5.0, blur_sigma=0.7, jpeg_quality=40, colour_g
 
 
 class Renderer:
-    """Renders one world from named cameras at a square image size."""
+    """Renders one world from named cameras at a square image size.
 
-    def __init__(self, world: World, image_size: int):
+    ``world`` is a :class:`World` or any scene with its ``client`` and
+    ``appearance``; ``near`` and ``far`` bound what the cameras see, in metres.
+    """
+
+    def __init__(self, world: World, image_size: int, cameras: dict[str, Camera] = CAMERAS,
+                 near: float = 0.1, far: float = 12.0):
         self.world = world
         self.size = image_size
         c = world.client
         self._matrices = {
             name: (c.computeViewMatrix(cam.eye, cam.target, cam.up),
-                   c.computeProjectionMatrixFOV(cam.fov, 1.0, 0.1, 12.0))
-            for name, cam in CAMERAS.items()
+                   c.computeProjectionMatrixFOV(cam.fov, 1.0, near, far))
+            for name, cam in cameras.items()
         }
 
     def project(self, view: str, points) -> np.ndarray:

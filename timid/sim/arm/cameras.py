@@ -14,17 +14,9 @@ ARM_CAMERAS: dict[str, Camera] = {
     "right": Camera(eye=(0.1, 0.6, 0.5), target=(-0.05, 0.0, 0.12), up=(0, 0, 1), fov=66),
 }
 ARM_VIEWS = tuple(ARM_CAMERAS)
+NEAR, FAR = 0.05, 6.0  # metres: the table scene is small
 
 
-class ArmRenderer(Renderer):
-    """:class:`timid.sim.record.Renderer` with the arm scene's cameras (its ``render`` and ``project``)."""
-
-    def __init__(self, scene, image_size: int):
-        self.world = scene
-        self.size = image_size
-        c = scene.client
-        self._matrices = {
-            name: (c.computeViewMatrix(cam.eye, cam.target, cam.up),
-                   c.computeProjectionMatrixFOV(cam.fov, 1.0, 0.05, 6.0))
-            for name, cam in ARM_CAMERAS.items()
-        }
+def arm_renderer(scene, image_size: int) -> Renderer:
+    """A :class:`timid.sim.record.Renderer` of ``scene`` from the arm's cameras."""
+    return Renderer(scene, image_size, ARM_CAMERAS, near=NEAR, far=FAR)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from timid.errors import TimidError
-from timid.sim.arm.cameras import ArmRenderer
+from timid.sim.arm.cameras import arm_renderer
 from timid.sim.arm.config import ArmConfig
 from timid.sim.arm.jobs import ArmJob
 from timid.sim.arm.labels import GRASP, frame_propositions
@@ -84,7 +84,7 @@ def run(job: ArmJob, config: ArmConfig) -> Execution:
             labels = GRASP.frame_labels(trace)
             if int(labels.any()) != job.label:
                 continue
-            renderer = ArmRenderer(scene, config.image_size)
+            renderer = arm_renderer(scene, config.image_size)
             frames = {view: [] for view in config.views}
             for state in states:
                 scene.set_state(state)

@@ -3,7 +3,7 @@
 Everything but the arm is built from primitive shapes. The table top is the
 plane ``z = 0``; the arm stands on it at ``BASE``. The world runs in DIRECT
 mode and exposes ``client`` and ``appearance`` as :class:`timid.sim.world.World`
-does, so that :class:`timid.sim.arm.cameras.ArmRenderer` can draw it.
+does, so that :func:`timid.sim.arm.cameras.arm_renderer` can draw it.
 """
 
 from __future__ import annotations
