@@ -85,14 +85,21 @@ def check_config(config: DatasetConfig) -> None:
         _fail("episode_seconds", f"must be > 0, got {config.episode_seconds!r}")
     if not 0 <= config.length_jitter < 1:
         _fail("length_jitter", f"must be in [0, 1), got {config.length_jitter!r}")
+    if not isinstance(config.shifted_per_task, int) or config.shifted_per_task < 0:
+        _fail("shifted_per_task", f"must be a whole number >= 0, got {config.shifted_per_task!r}")
+    check_splits_and_workers(config, "dataset")
+
+
+def check_splits_and_workers(config, section: str) -> None:
+    """The checks of every domain's config: ``test_fraction`` and ``val_fraction`` in (0, 1),
+    ``workers`` None or a whole number >= 1; the :class:`TimidError` names ``section.field``."""
     for name in ("test_fraction", "val_fraction"):
         value = getattr(config, name)
         if not 0 < value < 1:
-            _fail(name, f"must be in (0, 1), got {value!r}")
-    if not isinstance(config.shifted_per_task, int) or config.shifted_per_task < 0:
-        _fail("shifted_per_task", f"must be a whole number >= 0, got {config.shifted_per_task!r}")
-    if config.workers is not None and config.workers < 1:
-        _fail("workers", f"must be >= 1, got {config.workers}")
+            raise TimidError(f"{section}.{name}: must be in (0, 1), got {value!r}")
+    workers = config.workers
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
+        raise TimidError(f"{section}.workers: must be a whole number >= 1, got {workers!r}")
 
 
 def split_counts(n: int, test_fraction: float, val_fraction: float) -> tuple[int, int, int]:

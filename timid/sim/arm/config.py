@@ -13,6 +13,7 @@ from timid.errors import TimidError
 from timid.sim.arm.cameras import ARM_VIEWS
 from timid.sim.arm.scene import TIME_STEP
 from timid.sim.arm.script import MISTAKES
+from timid.sim.episodes import check_splits_and_workers
 
 SUFFIX = "-arm"
 
@@ -85,9 +86,4 @@ def check_config(config: ArmConfig) -> None:
     low, high = config.speed
     if not 0 < low <= high <= 3:
         _fail("speed", f"must be (low, high) with 0 < low <= high <= 3, got {config.speed!r}")
-    for name in ("test_fraction", "val_fraction"):
-        value = getattr(config, name)
-        if not 0 < value < 1:
-            _fail(name, f"must be in (0, 1), got {value!r}")
-    if not isinstance(config.workers, int) or config.workers < 1:
-        _fail("workers", f"must be a whole number >= 1, got {config.workers!r}")
+    check_splits_and_workers(config, "arm")
