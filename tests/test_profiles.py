@@ -29,6 +29,12 @@ def test_paper_profile_follows_the_authors_release():
     assert paper.features.crops == 10 and paper.features.segment_length == 16
 
 
+def test_arm_sections_grow_to_the_papers_bridge_scale():
+    tiny, default, paper = (get_profile(n).arm for n in ("tiny", "default", "paper"))
+    assert tiny.episodes < default.episodes < paper.episodes == 1000  # BridgeData V2's first 1000
+    assert paper.test_fraction == 0.2
+
+
 def test_default_profile_holds_24_test_executions_per_task():
     jobs = plan_jobs(get_profile("default").dataset, 0)
     for task in ("mutex", "ordering"):

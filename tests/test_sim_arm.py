@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,9 +13,10 @@ from timid.checks import verify_dataset
 from timid.errors import TimidError
 from timid.io import read_json
 from timid.manifest import load_manifest
+from timid.profiles import PROFILES, ArmConfig, get_profile
 from timid.sim.arm import episode as arm_episode
-from timid.sim.arm.cameras import arm_renderer
-from timid.sim.arm.config import ArmConfig, check_config
+from timid.sim.arm.cameras import ARM_VIEWS, arm_renderer
+from timid.sim.arm.config import check_config
 from timid.sim.arm.generate import generate_arm_dataset, recipe_key, run_episode
 from timid.sim.arm.jobs import plan_arm_jobs
 from timid.sim.arm.labels import GRASP
@@ -27,6 +29,7 @@ from timid.sim.record import read_video
 CONFIG = ArmConfig(episodes=7, mistake_share=0.57, image_size=80, fps=8, speed=(1.6, 1.9), workers=1)
 PLACEMENT = Placement(food=(0.05, -0.15), bowl=(0.05, 0.16), cup=(0.21, 0.0))
 NAME = "tiny-arm"
+PROFILE = replace(get_profile("tiny"), arm=CONFIG)
 
 
 def _execute(mistake):
@@ -51,7 +54,7 @@ def test_planted_mistake_labels_frames_after_its_injection_only(kind):
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("arm")
-    manifest = generate_arm_dataset("tiny", root=root, seed=3, progress=False, config=CONFIG)
+    manifest = generate_arm_dataset(PROFILE, root=root, seed=3, progress=False)
     return root, manifest
 
 
@@ -115,11 +118,11 @@ def test_rerun_redoes_only_unfinished_episodes_and_refuses_another_recipe(built)
     victim = manifest.episodes[2].id
     os.remove(paths.trace_path(NAME, victim, root))
     others = {p: p.stat().st_mtime_ns for p in (base / "videos").iterdir() if not p.name.startswith(victim)}
-    again = generate_arm_dataset("tiny", root=root, seed=3, progress=False, config=CONFIG)
+    again = generate_arm_dataset(PROFILE, root=root, seed=3, progress=False)
     assert again.files == manifest.files
     assert all(p.stat().st_mtime_ns == mtime for p, mtime in others.items())
     with pytest.raises(TimidError, match="--force"):
-        generate_arm_dataset("tiny", root=root, seed=4, progress=False, config=CONFIG)
+        generate_arm_dataset(PROFILE, root=root, seed=4, progress=False)
 
 
 @pytest.mark.parametrize("field, value, message", [
@@ -133,6 +136,12 @@ def test_bad_config_is_one_line_naming_the_field(field, value, message):
     with pytest.raises(TimidError) as err:
         check_config(ArmConfig(**{field: value}))
     assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
+def test_every_profile_has_a_valid_arm_section_whose_defaults_name_the_arm_package():
+    assert ArmConfig().mistakes == MISTAKES and ArmConfig().views == ARM_VIEWS
+    for name in PROFILES:
+        check_config(get_profile(name).arm)
 
 
 def test_cli_generates_arm_data_under_its_own_name_and_refuses_a_foreign_recipe(built, capsys):

@@ -3,7 +3,7 @@
 ``tiny`` runs the whole pipeline in a few minutes (CI), ``default`` is what a
 user runs on a 2-core CPU, ``paper`` is the paper's scale. Each profile has a
 section per stage; stages read only their own section. The dataset a profile
-generates is named after the profile.
+generates is named after the profile, its robot-arm dataset ``<profile>-arm``.
 """
 
 from __future__ import annotations
@@ -34,6 +34,27 @@ class DatasetConfig:
     shifted_per_task: int = 4  # shifted-domain executions per task (half normal, half mistake)
     test_fraction: float = 0.3  # 0.3 of 39 executions per class: 24 test executions per task
     val_fraction: float = 0.2  # of the training executions
+    workers: int = 2
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    """The robot-arm dataset ``<profile>-arm`` (:mod:`timid.sim.arm`): episodes, look and split.
+
+    Names are checked against the arm package (:func:`timid.sim.arm.config.check_config`):
+    ``mistakes`` from :data:`timid.sim.arm.script.MISTAKES`, ``views`` from
+    :data:`timid.sim.arm.cameras.ARM_VIEWS`.
+    """
+
+    episodes: int = 200
+    mistake_share: float = 0.5  # episodes with a planted mistake
+    mistakes: tuple[str, ...] = ("miss", "knock", "slip", "release")  # taken in turn by the mistake episodes
+    views: tuple[str, ...] = ("front", "left", "right")
+    image_size: int = 160
+    fps: int = 10  # must divide the 240 Hz physics
+    speed: tuple[float, float] = (0.8, 1.25)  # the arm's speed factor is uniform in this range
+    test_fraction: float = 0.2
+    val_fraction: float = 0.2  # of the training episodes
     workers: int = 2
 
 
@@ -71,6 +92,7 @@ class Profile:
     name: str
     description: str
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    arm: ArmConfig = field(default_factory=ArmConfig)
     features: FeatureConfig = field(default_factory=FeatureConfig)
     train: TIMIDSettings = field(default_factory=TIMIDSettings)
     lstm_ae: LSTMAESettings = field(default_factory=LSTMAESettings)
@@ -90,6 +112,7 @@ PROFILES: dict[str, Profile] = {
             layouts=1, plans_per_layout_task=6, image_size=96, fps=8,
             episode_seconds=20.0, shifted_per_task=2,
         ),
+        arm=ArmConfig(episodes=12, image_size=96, fps=8),
         features=FeatureConfig(input_size=96, frames_per_segment=2, batch_size=32),
         train=TIMIDSettings(epochs=3, batch_size=4, lr=1e-3),
         lstm_ae=LSTMAESettings(epochs=3, batch_size=4),
@@ -131,6 +154,8 @@ PROFILES: dict[str, Profile] = {
             plans_per_layout_task=(56, 49), episode_seconds=80.0, length_jitter=0.15, fps=30,
             test_fraction=0.2,
         ),
+        # BridgeData V2 in the paper: its first 1000 episodes, 20 % test
+        arm=ArmConfig(episodes=1000, image_size=224),
         features=FeatureConfig(crops=10, frames_per_segment=16),
     ),
 }

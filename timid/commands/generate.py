@@ -67,16 +67,17 @@ def reopen_dataset(name: str, recipe: str, seed: int, root) -> list[str]:
 def generate_arm(args):
     """``--domain arm``: the profile's arm dataset, bad episodes redone first."""
     from timid.errors import TimidError
-    from timid.sim.arm.config import dataset_name, get_arm_config
+    from timid.profiles import get_profile
+    from timid.sim.arm.config import dataset_name
     from timid.sim.arm.generate import generate_arm_dataset, recipe_key
 
     if args.manifest:
         raise TimidError("--manifest: committed recipes are multi-robot datasets; drop --domain arm")
-    config = get_arm_config(args.profile)
-    for problem in reopen_dataset(dataset_name(args.profile), recipe_key(config, args.seed), args.seed,
+    profile = get_profile(args.profile)
+    for problem in reopen_dataset(dataset_name(profile.name), recipe_key(profile.arm, args.seed), args.seed,
                                   args.data_root):
         print(f"redo: {problem}")
-    return generate_arm_dataset(args.profile, root=args.data_root, seed=args.seed, workers=args.workers,
+    return generate_arm_dataset(profile, root=args.data_root, seed=args.seed, workers=args.workers,
                                 progress=not args.no_progress, force=args.force)
 
 

@@ -1,4 +1,4 @@
-"""How big an arm dataset is: :class:`ArmConfig` per profile, and its checks.
+"""An arm dataset's name and the checks of its :class:`timid.profiles.ArmConfig` (its sizes per profile).
 
 The dataset of profile ``P`` is called ``P-arm``. Its episodes come in two
 classes, clean executions and executions with one planted mistake, the
@@ -7,9 +7,8 @@ mistakes taking the kinds of :data:`timid.sim.arm.script.MISTAKES` in turn.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from timid.errors import TimidError
+from timid.profiles import ArmConfig
 from timid.sim.arm.cameras import ARM_VIEWS
 from timid.sim.arm.scene import TIME_STEP
 from timid.sim.arm.script import MISTAKES
@@ -18,40 +17,8 @@ from timid.sim.episodes import check_splits_and_workers
 SUFFIX = "-arm"
 
 
-@dataclass(frozen=True)
-class ArmConfig:
-    """An arm dataset: how many episodes, how they look and how they are split."""
-
-    episodes: int = 200
-    mistake_share: float = 0.5  # episodes with a planted mistake
-    mistakes: tuple[str, ...] = MISTAKES
-    views: tuple[str, ...] = ARM_VIEWS
-    image_size: int = 160
-    fps: int = 10  # must divide the 240 Hz physics
-    speed: tuple[float, float] = (0.8, 1.25)  # the arm's speed factor is uniform in this range
-    test_fraction: float = 0.2
-    val_fraction: float = 0.2  # of the training episodes
-    workers: int = 2
-
-
-ARM_PROFILES: dict[str, ArmConfig] = {
-    "tiny": ArmConfig(episodes=12, image_size=96, fps=8),
-    "default": ArmConfig(),
-    # BridgeData V2 in the paper: its first 1000 episodes, 20 % test
-    "paper": ArmConfig(episodes=1000, image_size=224),
-}
-
-
 def dataset_name(profile: str) -> str:
     return f"{profile}{SUFFIX}"
-
-
-def get_arm_config(profile: str) -> ArmConfig:
-    """The arm dataset of ``profile``; a :class:`TimidError` naming the choices otherwise."""
-    try:
-        return ARM_PROFILES[profile]
-    except KeyError:
-        raise TimidError(f"profile {profile!r} has no arm dataset (choose from: {', '.join(ARM_PROFILES)})") from None
 
 
 def _fail(field: str, problem: str) -> None:

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from timid.errors import TimidError
+from timid.profiles import ArmConfig
 from timid.sim.arm.cameras import arm_renderer
-from timid.sim.arm.config import ArmConfig
 from timid.sim.arm.jobs import ArmJob
 from timid.sim.arm.labels import GRASP, frame_propositions
 from timid.sim.arm.scene import ArmScene, Placement, look

@@ -18,8 +18,9 @@ import numpy as np
 from timid import __version__, paths
 from timid.io import atomic_save_npy, atomic_write_json
 from timid.manifest import Episode, Manifest
+from timid.profiles import ArmConfig, Profile
 from timid.sim.arm import episode as arm_episode
-from timid.sim.arm.config import ArmConfig, check_config, dataset_name, get_arm_config
+from timid.sim.arm.config import check_config, dataset_name
 from timid.sim.arm.jobs import TASK, ArmJob, plan_arm_jobs
 from timid.sim.driver import drive, finished_frames
 from timid.sim.record import write_video
@@ -71,14 +72,14 @@ def run_episode(job: ArmJob, config: ArmConfig, name: str, root: str, key: str) 
     return episode_record(job, config, len(ex.trace))
 
 
-def generate_arm_dataset(profile: str, root=None, seed: int = 0, workers: int | None = None,
-                         progress: bool = True, force: bool = False, config: ArmConfig | None = None) -> Manifest:
-    """Generate (or finish) the arm dataset of ``profile``; ``config`` replaces the profile's."""
-    config = config or get_arm_config(profile)
+def generate_arm_dataset(profile: Profile, root=None, seed: int = 0, workers: int | None = None,
+                         progress: bool = True, force: bool = False) -> Manifest:
+    """Generate (or finish) the arm dataset of ``profile`` (its ``arm`` section); returns its manifest."""
+    config = profile.arm
     check_config(config)
     key = recipe_key(config, seed)
-    manifest_config = json.loads(json.dumps({"profile": profile, "domain": "arm", "arm": asdict(config),
+    manifest_config = json.loads(json.dumps({"profile": profile.name, "domain": "arm", "arm": asdict(config),
                                              "recipe": key}))
-    return drive(dataset_name(profile), plan_arm_jobs(config, seed), run_episode, config, root=root, key=key,
+    return drive(dataset_name(profile.name), plan_arm_jobs(config, seed), run_episode, config, root=root, key=key,
                  seed=seed, workers=workers or config.workers, code_version=code_version(),
                  manifest_config=manifest_config, progress=progress, force=force)
