@@ -169,8 +169,8 @@ def test_mistake_frames_exist_exactly_when_the_task_is_violated():
     for n in range(1, 6):
         for trace in itertools.product(frames, repeat=n):
             for task in TASKS.values():
-                violated = not task.satisfied(trace)
-                present = bool(task.frame_labels(trace).any())
+                violated = not task.satisfied(trace, fps=1)  # fps: the deadline's window in seconds
+                present = bool(task.frame_labels(trace, fps=1).any())
                 if task.name == "ordering" and not any(trace):
                     assert violated and not present
                 else:

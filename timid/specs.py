@@ -9,6 +9,11 @@ from text and evaluated at every position ``i`` of a trace of length ``n``:
 * ``F f``: ``f`` at some ``j >= i``; ``G f``: ``f`` at every ``j >= i``.
 * ``f U g``: ``g`` at some ``j >= i`` and ``f`` at every ``k`` in ``[i, j)``;
   ``f R g`` is ``!(!f U !g)``.
+* Bounded: ``F[a,b] f``: ``f`` at some ``j`` in ``[i + a, i + b]`` with ``j < n``;
+  ``G[a,b] f``: at every such ``j`` (``!F[a,b] !f``). A bound is a whole number of
+  frames (``F[0,40] f``) or of seconds (``F[0,5s] f``), resolved with the trace's
+  fps: a window in seconds holds the frames whose offset from ``i`` lies in it
+  (``[a, b]`` seconds is frames ``ceil(a fps)`` to ``floor(b fps)``).
 * Past operators: ``Y f`` (yesterday): ``i > 0`` and ``f`` at ``i - 1``;
   ``O f`` (once): ``f`` at some ``j <= i``; ``H f`` (historically): at every
   ``j <= i``; ``f S g`` (since): ``g`` at some ``j <= i`` and ``f`` at every
@@ -17,7 +22,8 @@ from text and evaluated at every position ``i`` of a trace of length ``n``:
 A trace satisfies a formula when the formula holds at position 0.
 
 Frame labels. Each :class:`Task` has the task formula φ and a *mistake
-formula* M, a formula over the present and the past. The mistake is present
+formula* M, over the present and the past (and for response and deadline the
+future: an unanswered visit shows only later). The mistake is present
 at frame ``i`` exactly when M holds at position ``i``:
 
 * mutex, φ = ``G !(lion & ball)``, M = ``lion & ball``: the frames where the
@@ -26,16 +32,33 @@ at frame ``i`` exactly when M holds at position ``i``:
   robot is at the lion while the ball has not been visited yet (the ball being
   visited in the same frame counts as visited).
 
-``F M`` is equivalent to ``!φ`` for mutex. For ordering the two differ only on
-traces where neither object is ever visited (φ fails because the ball is never
-reached, yet no frame shows the mistake); the dataset generator keeps no such
-execution, so video label and frame labels always agree there.
+Beyond the paper, from the same objects (``lion2``: at least two robots at the
+lion, :mod:`timid.sim.propositions`):
+
+* response, φ = ``G(lion -> F ball)``, M = ``lion & G !ball``: the frames at the
+  lion after which the ball is never visited (an unanswered visit).
+* deadline, φ = ``G(lion -> F[0,8s] ball)``, M = ``lion & !F[0,8s] ball``: the
+  frames at the lion not followed by the ball within :data:`DEADLINE` (8 s): a
+  later ball visit answers a lion visit when it starts within 8 s of its start.
+* absence, φ = ``G(ball -> G !lion)``, M = ``lion & O ball``: the frames at the
+  lion once the ball has been visited (in the same frame included).
+* exclusive, φ = ``G !lion2``, M = ``lion2``: the frames with two robots or more
+  at the lion.
+
+``F M`` is equivalent to ``!φ`` for mutex and exclusive (φ = ``G !M``), and by
+duality for three more: ``!G(lion -> F ball)`` is ``F(lion & G !ball)``, the same
+with ``F[0,8s]`` for deadline, and ``!G(ball -> G !lion)`` is ``F(ball & F lion)``,
+a lion frame at or after a ball frame, which is ``F(lion & O ball)``. For ordering
+the two differ only on traces where neither object is ever visited (φ fails
+because the ball is never reached, yet no frame shows the mistake); the dataset
+generator keeps no such execution, so video label and frame labels always agree.
 """
 
 from __future__ import annotations
 
+import math
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -85,9 +108,52 @@ class Binary:
         return f"{_wrap(self.left)} {self.op} {_wrap(self.right)}"
 
 
-Formula = Prop | Const | Unary | Binary
+@dataclass(frozen=True)
+class Bound:
+    """One end of a window: a number of frames, or of seconds (resolved with the trace's fps)."""
+
+    value: float
+    seconds: bool = False
+
+    def __post_init__(self) -> None:
+        if self.value < 0 or (not self.seconds and self.value != int(self.value)):
+            raise FormulaSyntaxError(f"a bound is a whole number of frames or a number of seconds "
+                                     f"such as 2.5s, >= 0; got {self}")
+
+    def __str__(self) -> str:
+        return f"{self.value:g}{'s' if self.seconds else ''}"
+
+    def frames(self, fps: float | None, upper: bool) -> int:
+        """The bound in frames: seconds cover the frames whose offset lies in the window
+        (a lower bound rounds up, an upper bound down)."""
+        if not self.seconds:
+            return int(self.value)
+        if fps is None:
+            raise TimidError(f"a bound in seconds ({self}) needs the trace's fps")
+        frames = self.value * fps
+        return math.floor(frames + 1e-9) if upper else math.ceil(frames - 1e-9)
+
+
+@dataclass(frozen=True)
+class Bounded:
+    op: str  # one of BOUNDED_OPS
+    low: Bound
+    high: Bound
+    arg: Formula
+
+    def __post_init__(self) -> None:
+        if self.low.seconds == self.high.seconds and self.low.value > self.high.value:
+            raise FormulaSyntaxError(f"empty window [{self.low},{self.high}]: the lower bound is "
+                                     "above the upper one")
+
+    def __str__(self) -> str:
+        return f"{self.op}[{self.low},{self.high}] {_wrap(self.arg)}"
+
+
+Formula = Prop | Const | Unary | Bounded | Binary
 
 UNARY_OPS = ("!", "X", "WX", "F", "G", "Y", "O", "H")
+BOUNDED_OPS = ("F", "G")
 BINARY_OPS = ("&", "|", "->", "<->", "U", "R", "S")
 
 
@@ -101,7 +167,7 @@ def propositions(formula: Formula) -> frozenset[str]:
         return frozenset([formula.name])
     if isinstance(formula, Const):
         return frozenset()
-    if isinstance(formula, Unary):
+    if isinstance(formula, Unary | Bounded):
         return propositions(formula.arg)
     return propositions(formula.left) | propositions(formula.right)
 
@@ -109,10 +175,13 @@ def propositions(formula: Formula) -> frozenset[str]:
 # ---------------------------------------------------------------------------
 # Parser: precedence from loosest to tightest: <->, -> (right), |, &, U R S
 # (right), unary operators. Operators also accept the spellings && || ~ !.
+# A window ``[a,b]`` right after F or G makes it bounded.
 
 _TOKEN = re.compile(
-    r"\s*(?:(?P<op><->|->|&&|\|\||[()!~&|])|(?P<word>[A-Za-z_][A-Za-z0-9_]*))"
+    r"\s*(?:(?P<op><->|->|&&|\|\||[()!~&|])|(?P<window>\[[^\[\]]*\])|(?P<word>[A-Za-z_][A-Za-z0-9_]*))"
 )
+_NUMBER = r"\s*(\d+(?:\.\d*)?)(s?)\s*"
+_WINDOW = re.compile(rf"\[{_NUMBER},{_NUMBER}\]")
 _ALIASES = {"&&": "&", "||": "|", "~": "!"}
 _UNARY_WORDS = {"X", "WX", "F", "G", "Y", "O", "H"}
 _BINARY_WORDS = {"U", "R", "S"}
@@ -128,9 +197,12 @@ def _tokenize(text: str) -> list[tuple[str, str, int]]:
             bad = pos + len(text[pos:]) - len(text[pos:].lstrip())
             raise FormulaSyntaxError(
                 f"unexpected character {text[bad]!r} at position {bad} in {text!r}")
-        start = match.start("op") if match.group("op") else match.start("word")
-        if match.group("op"):
+        kind = next(k for k in ("op", "window", "word") if match.group(k))
+        start = match.start(kind)
+        if kind == "op":
             tokens.append(("op", _ALIASES.get(match.group("op"), match.group("op")), start))
+        elif kind == "window":
+            tokens.append(("window", match.group("window"), start))
         else:
             word = match.group("word")
             kind = "op" if word in _UNARY_WORDS | _BINARY_WORDS else "word"
@@ -204,6 +276,9 @@ class _Parser:
         kind, value, _ = self.peek()
         if kind == "op" and (value == "!" or value in _UNARY_WORDS):
             self.take()
+            if value in BOUNDED_OPS and self.peek()[0] == "window":
+                low, high = self.window()
+                return Bounded(value, low, high, self.unary())
             return Unary(value, self.unary())
         if kind == "op" and value == "(":
             self.take()
@@ -218,6 +293,18 @@ class _Parser:
                 return Const(value == "true")
             return Prop(value)
         raise self.fail("a proposition, '(' or a unary operator")
+
+    def window(self) -> tuple[Bound, Bound]:
+        _, text, pos = self.take()
+        match = _WINDOW.fullmatch(text)
+        if not match:
+            raise FormulaSyntaxError(f"expected a window such as [0,8] (frames) or [0,2.5s] (seconds) "
+                                     f"at position {pos}, found {text!r} in {self.text!r}")
+        low, low_unit, high, high_unit = match.groups()
+        try:
+            return Bound(float(low), low_unit == "s"), Bound(float(high), high_unit == "s")
+        except FormulaSyntaxError as err:
+            raise FormulaSyntaxError(f"{err} at position {pos} in {self.text!r}") from None
 
 
 def parse(text: str) -> Formula:
@@ -239,21 +326,39 @@ def _frames(trace: Trace) -> list[frozenset[str]]:
     return frames
 
 
-def satisfaction(formula: Formula | str, trace: Trace) -> np.ndarray:
-    """Boolean array: does ``formula`` hold at each position of ``trace``."""
+def satisfaction(formula: Formula | str, trace: Trace, fps: float | None = None) -> np.ndarray:
+    """Boolean array: does ``formula`` hold at each position of ``trace``
+    (``fps`` resolves windows in seconds; a formula without them needs none)."""
     if isinstance(formula, str):
         formula = parse(formula)
-    return _sat(formula, _frames(trace))
+    return _sat(formula, _frames(trace), fps)
 
 
-def _sat(formula: Formula, frames: list[frozenset[str]]) -> np.ndarray:
+def _within(a: np.ndarray, low: int, high: int) -> np.ndarray:
+    """At each i: does ``a`` hold at some j in [i + low, i + high] (and j < n)."""
+    n = len(a)
+    counts = np.concatenate([[0], np.cumsum(a)])
+    start = np.minimum(np.arange(n) + low, n)
+    end = np.minimum(np.arange(n) + max(high, low - 1) + 1, n)
+    return counts[end] - counts[start] > 0
+
+
+def _sat(formula: Formula, frames: list[frozenset[str]], fps: float | None) -> np.ndarray:
     n = len(frames)
     if isinstance(formula, Prop):
         return np.array([formula.name in frame for frame in frames], dtype=bool)
     if isinstance(formula, Const):
         return np.full(n, formula.value, dtype=bool)
+    if isinstance(formula, Bounded):
+        a = _sat(formula.arg, frames, fps)
+        low, high = formula.low.frames(fps, upper=False), formula.high.frames(fps, upper=True)
+        if formula.op == "F":
+            return _within(a, low, high)
+        if formula.op == "G":
+            return ~_within(~a, low, high)
+        raise ValueError(f"unknown bounded operator {formula.op!r}")
     if isinstance(formula, Unary):
-        a = _sat(formula.arg, frames)
+        a = _sat(formula.arg, frames, fps)
         op = formula.op
         if op == "!":
             return ~a
@@ -272,7 +377,7 @@ def _sat(formula: Formula, frames: list[frozenset[str]]) -> np.ndarray:
         if op == "H":
             return np.logical_and.accumulate(a)
         raise ValueError(f"unknown unary operator {op!r}")
-    a, b = _sat(formula.left, frames), _sat(formula.right, frames)
+    a, b = _sat(formula.left, frames, fps), _sat(formula.right, frames, fps)
     op = formula.op
     if op == "&":
         return a & b
@@ -301,9 +406,9 @@ def _sat(formula: Formula, frames: list[frozenset[str]]) -> np.ndarray:
     raise ValueError(f"unknown binary operator {op!r}")
 
 
-def evaluate(formula: Formula | str, trace: Trace) -> bool:
+def evaluate(formula: Formula | str, trace: Trace, fps: float | None = None) -> bool:
     """Does the finite ``trace`` satisfy ``formula`` (at its first position)."""
-    return bool(satisfaction(formula, trace)[0])
+    return bool(satisfaction(formula, trace, fps)[0])
 
 
 # ---------------------------------------------------------------------------
@@ -331,14 +436,16 @@ class Task:
     def propositions(self) -> frozenset[str]:
         return propositions(self.parsed) | propositions(self.parsed_mistake)
 
-    def satisfied(self, trace: Trace) -> bool:
-        """Does the execution comply with the task."""
-        return evaluate(self.parsed, trace)
+    def satisfied(self, trace: Trace, fps: float | None = None) -> bool:
+        """Does the execution comply with the task (``fps``: for windows in seconds)."""
+        return evaluate(self.parsed, trace, fps)
 
-    def frame_labels(self, trace: Trace) -> np.ndarray:
+    def frame_labels(self, trace: Trace, fps: float | None = None) -> np.ndarray:
         """uint8 per frame: 1 where the mistake formula holds (the mistake is present)."""
-        return satisfaction(self.parsed_mistake, trace).astype(np.uint8)
+        return satisfaction(self.parsed_mistake, trace, fps).astype(np.uint8)
 
+
+DEADLINE = 8.0  # seconds: the deadline task's window (stays at an object last 2 to 6 s)
 
 TASKS: dict[str, Task] = {
     "mutex": Task(
@@ -357,18 +464,56 @@ TASKS: dict[str, Task] = {
         mistake_prompt="robot IN lion BEFORE green ball",
         description="Sequential ordering: the ball is visited before any robot visits the lion.",
     ),
+    "response": Task(
+        name="response",
+        formula="G(lion -> F ball)",
+        mistake_formula="lion & G !ball",
+        prompt="robot IN lion THEN EVENTUALLY in green ball",
+        mistake_prompt="robot IN lion AND NEVER AFTER in green ball",
+        description="Response: every visit to the lion is followed by a visit to the ball.",
+    ),
+    "deadline": Task(
+        name="deadline",
+        formula=f"G(lion -> F[0,{DEADLINE:g}s] ball)",
+        mistake_formula=f"lion & !F[0,{DEADLINE:g}s] ball",
+        prompt=f"robot IN lion THEN in green ball WITHIN {DEADLINE:g} seconds",
+        mistake_prompt=f"robot IN lion AND NOT in green ball WITHIN {DEADLINE:g} seconds",
+        description=f"Bounded response: the ball is visited within {DEADLINE:g} s of every moment "
+                    "a robot is at the lion.",
+    ),
+    "absence": Task(
+        name="absence",
+        formula="G(ball -> G !lion)",
+        mistake_formula="lion & O ball",
+        prompt="robot NOT IN lion AFTER green ball",
+        mistake_prompt="robot IN lion AFTER green ball",
+        description="Absence after an event: no robot visits the lion once the ball has been visited.",
+    ),
+    "exclusive": Task(
+        name="exclusive",
+        formula="G !lion2",
+        mistake_formula="lion2",
+        prompt="robot IN lion ALONE",
+        mistake_prompt="robot IN lion WITH another robot",
+        description="Exclusive access: never two robots at the lion at once.",
+    ),
 }
 
 
-def check_propositions(task: Task, known: Iterable[str]) -> Task:
-    """Raise a :class:`TimidError` when a formula of ``task`` mentions a proposition not in ``known``."""
+def check_propositions(task: Task, known: Iterable[str],
+                       derived: Mapping[str, Iterable[str]] | None = None) -> Task:
+    """Raise a :class:`TimidError` when a formula of ``task`` mentions a proposition neither in
+    ``known`` nor among the ``derived`` ones (named by kind, such as per-robot forms)."""
     known = sorted(known)
+    derived = {kind: list(names) for kind, names in (derived or {}).items()}
+    allowed = set(known).union(*derived.values())
     for what, text, formula in (("formula", task.formula, task.parsed),
                                 ("mistake formula", task.mistake_formula, task.parsed_mistake)):
-        unknown = sorted(propositions(formula) - set(known))
+        unknown = sorted(propositions(formula) - allowed)
         if unknown:
+            also = "".join(f"; {kind}: {', '.join(names)}" for kind, names in derived.items())
             raise TimidError(f"task {task.name}: {what} {text!r} uses unknown proposition "
-                             f"{unknown[0]!r} (known: {', '.join(known)})")
+                             f"{unknown[0]!r} (known: {', '.join(known)}){also}")
     return task
 
 
