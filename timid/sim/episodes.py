@@ -20,6 +20,7 @@ from timid.errors import TimidError
 from timid.profiles import DatasetConfig
 from timid.sim.layouts import LAYOUTS, MAX_ROBOTS, get_layouts
 from timid.sim.objects import OBJECTS
+from timid.sim.propositions import derived_names
 from timid.sim.record import CAMERAS, SHIFTED_VIEWS
 from timid.specs import check_propositions, get_task
 
@@ -56,7 +57,7 @@ def check_config(config: DatasetConfig) -> None:
     if not config.tasks:
         _fail("tasks", "no task given")
     for name in config.tasks:
-        check_propositions(get_task(name), OBJECTS)
+        check_propositions(get_task(name), OBJECTS, derived_names(OBJECTS, config.robots))
     if not 1 <= config.layouts <= len(LAYOUTS):
         _fail("layouts", f"must be between 1 and {len(LAYOUTS)}, got {config.layouts}")
     counts = config.plans_per_layout_task

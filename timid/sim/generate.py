@@ -26,7 +26,14 @@ from timid.sim import motion
 from timid.sim.driver import drive, finished_frames
 from timid.sim.episodes import EpisodeJob, plan_jobs
 from timid.sim.layouts import depot_slots, get_layouts
-from timid.sim.plans import classify, sample_content, sample_schedule, shows_every_visit
+from timid.sim.plans import (
+    can_show,
+    classify,
+    sample_content,
+    sample_schedule,
+    shows_every_visit,
+    watched_per_robot,
+)
 from timid.sim.record import CLEAN, SHIFTED_SENSOR, SHIFTED_VIEWS, Renderer, write_video
 from timid.sim.world import SHIFTED_LOOK, SIM_LOOK, World
 from timid.specs import get_task
@@ -118,7 +125,9 @@ def simulate(job: EpisodeJob, config: DatasetConfig):
     when every robot finished its object visits within the episode, the trace
     shows each visit apart (:func:`shows_every_visit`) and no robot moves in at
     most :data:`MAX_IDLE_SHARE` of its frames, so that no class is more often cut
-    short or has its visits merged, and no video is mostly a still picture.
+    short or has its visits merged, and no video is mostly a still picture. A
+    content that cannot make every proposition of the task true (:func:`can_show`:
+    ``lion2`` needs lion visits of two robots) is drawn again without being run.
     """
     found, tried = pair_executions(job.task, job.layout, job.seed, config)
     return (*found[job.label], tried)
@@ -133,17 +142,20 @@ def pair_executions(task_name: str, layout_index: int, seed: int, config: Datase
     objects = [label for label, _, _ in layout.objects]
     decoys = [name for name in layout.places() if name.startswith("decoy")]
     low, high = 1 - config.length_jitter, 1 + config.length_jitter
+    per_robot = watched_per_robot(task)
     tried = 0
     for attempt in range(MAX_CONTENTS):
         rng = np.random.default_rng([seed, attempt])
         seconds = config.episode_seconds * rng.uniform(low, high)
         content = sample_content(objects, decoys, config.robots, seconds, trip_seconds(layout_index), rng)
+        if not can_show(content, task.propositions):
+            continue
         found = {}
         for _ in range(MAX_SCHEDULES):
             plan = sample_schedule(content, rng)
             poses, trace, complete = _execute(layout, navigator, plan, config.robots, config.fps, rng)
             tried += 1
-            usable = (complete and shows_every_visit(content, trace)
+            usable = (complete and shows_every_visit(content, trace, per_robot)
                       and motion.idle_frames(poses).mean() <= MAX_IDLE_SHARE)
             label = classify(task, trace, config.fps, objects) if usable else None
             if label is not None and label not in found:
@@ -186,7 +198,7 @@ def run_episode(job: EpisodeJob, config: DatasetConfig, name: str, root: str, ke
         return episode_record(job, config, done)
     plan, poses, trace, schedules = simulate(job, config)
     task = get_task(job.task)
-    labels = task.frame_labels(trace)
+    labels = task.frame_labels(trace, config.fps)
     for view, frames in render_views(job, config, poses).items():
         write_video(paths.video_path(name, job.id, view, root), frames, config.fps)
     atomic_save_npy(paths.labels_path(name, job.id, root), labels)

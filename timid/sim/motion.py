@@ -21,6 +21,7 @@ from functools import cache
 import networkx as nx
 import numpy as np
 
+from timid.sim import propositions as vocabulary
 from timid.sim.layouts import ARENA_HALF, KEEP_OUT_RADIUS, PROXIMITY_RADIUS, ROBOT_RADIUS, Layout, depot_slots
 from timid.sim.objects import footprint
 from timid.sim.plans import Plan
@@ -343,12 +344,11 @@ class Execution:
 
 
 def propositions(layout: Layout, poses: np.ndarray) -> list[set[str]]:
-    """Per frame, the objects that some robot is near (within PROXIMITY_RADIUS)."""
+    """Per frame, the objects that some robot is near (within PROXIMITY_RADIUS), with their
+    per-robot and counted forms (:mod:`timid.sim.propositions`)."""
     trace = []
     for frame in poses:
-        near = set()
-        for label, ox, oy in layout.objects:
-            if np.any(np.hypot(frame[:, 0] - ox, frame[:, 1] - oy) < PROXIMITY_RADIUS):
-                near.add(label)
-        trace.append(near)
+        near = [(label, int(robot)) for label, ox, oy in layout.objects
+                for robot in np.flatnonzero(np.hypot(frame[:, 0] - ox, frame[:, 1] - oy) < PROXIMITY_RADIUS)]
+        trace.append(vocabulary.frame(near))
     return trace

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from timid.sim.propositions import form, possible, robot_at
 from timid.specs import Task
 
 OBJECT_STAY = (2.0, 6.0)  # seconds at an object per visit
@@ -128,19 +129,43 @@ def sample_schedule(content: Content, rng: np.random.Generator) -> Plan:
     return Plan(content=content, actions=tuple(actions))
 
 
-def shows_every_visit(content: Content, trace: list[set[str]]) -> bool:
+def _stretches(name: str, trace: list[set[str]]) -> int:
+    at = np.array([name in frame for frame in trace], dtype=int)
+    return int(at[0]) + int(np.sum(np.diff(at) == 1))
+
+
+def shows_every_visit(content: Content, trace: list[set[str]], per_robot: frozenset[str] = frozenset()) -> bool:
     """Does the trace show each planned object visit as its own stretch of frames?
 
     Two visits of one object that overlap merge into one stretch; whether
     they do depends on timing, so an execution counts only when the number
-    of stretches at each object is the number of visits planned.
+    of stretches at each object is the number of visits planned. An object
+    in ``per_robot`` (one the task watches per robot, where overlapping
+    visits are the point) is counted per robot instead: each robot's
+    stretches there must be its own planned visits.
     """
-    for label in {v.place for robot in content.visits for v in robot if not v.place.startswith("decoy")}:
-        at = np.array([label in frame for frame in trace], dtype=int)
-        stretches = int(at[0]) + int(np.sum(np.diff(at) == 1))
-        if stretches != sum(v.place == label for robot in content.visits for v in robot):
+    for label in {place for place, _ in content.roles}:
+        if label in per_robot:
+            if any(_stretches(robot_at(label, r), trace) != sum(v.place == label for v in visits)
+                   for r, visits in enumerate(content.visits)):
+                return False
+        elif _stretches(label, trace) != sum(v.place == label for robot in content.visits for v in robot):
             return False
     return True
+
+
+def can_show(content: Content, names: frozenset[str]) -> bool:
+    """Can an execution of ``content`` make each proposition of ``names`` true (``lion2`` needs
+    lion visits of two robots)? A content that cannot gives no mistake of a task about it."""
+    at: dict[str, set[int]] = {}
+    for place, robot in content.roles:
+        at.setdefault(place, set()).add(robot)
+    return all(possible(name, at) for name in names)
+
+
+def watched_per_robot(task: Task) -> frozenset[str]:
+    """The objects whose per-robot or counted propositions the task mentions."""
+    return frozenset(f[0] for f in map(form, task.propositions) if f and (f[1] is not None or f[2]))
 
 
 def classify(task: Task, trace: list[set[str]], fps: float, objects: list[str]) -> int | None:
@@ -152,8 +177,8 @@ def classify(task: Task, trace: list[set[str]], fps: float, objects: list[str]) 
     visited = {p for frame in trace for p in frame}
     if not set(objects) <= visited:
         return None
-    frames = task.frame_labels(trace)
-    violated = not task.satisfied(trace)
+    frames = task.frame_labels(trace, fps)
+    violated = not task.satisfied(trace, fps)
     if bool(frames.any()) != violated:
         return None
     if violated and frames.sum() < MIN_MISTAKE_SECONDS * fps:

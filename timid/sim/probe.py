@@ -1,13 +1,19 @@
 """The order-free probe: can a video's label be told without looking at timing?
 
 Per episode, :func:`order_free_statistics` summarises its trace by numbers
-that ignore the order of events: the share of frames with a robot at each
-object, the number of visits and the longest stay at each object, the idle
-share (frames in which no robot moves), the path length of all robots and
-the episode length. :func:`probe_auc` fits a logistic regression on them and
+that ignore the order of events: per object, the robot-frames spent there
+(per frame of the episode), the number of visits and the longest stay, each
+visit being one robot's stretch of frames there; the idle share (frames in
+which no robot moves), the path length of all robots and the episode length.
+Counting per robot keeps overlapping visits of one object (what the exclusive
+task is about) from changing the numbers; without overlaps they are those of
+the union "some robot at the object". A trace without per-robot propositions
+(:mod:`timid.sim.propositions`) is read as one robot. :func:`probe_auc` fits a logistic regression on them and
 reports the cross-validated ROC-AUC per task, folds grouped by execution pair
 (the two executions of a pair share their plan content and never sit on both
 sides of a fold). Near 0.5 the dataset has no shortcut but timing.
+:func:`simulated_table` gives the rows of a configuration's executions without
+rendering any video, so a task can be probed before its dataset is made.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from timid import paths
 from timid.io import read_json
 from timid.sim.motion import idle_frames
 from timid.sim.objects import OBJECTS
+from timid.sim.propositions import robot_at
 
 STATISTICS = tuple(f"{kind}_{label}" for label in OBJECTS for kind in ("share", "visits", "longest")) + (
     "idle_share", "path_length", "seconds")
@@ -35,14 +42,24 @@ def _runs(mask: np.ndarray) -> np.ndarray:
     return np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
 
 
+def robots_at(label: str, propositions, robots: int) -> np.ndarray:
+    """(frames, robots) booleans: which robot is at ``label`` in each frame; one column of the
+    union ``label`` when the trace holds no per-robot proposition of it."""
+    at = np.array([[robot_at(label, r) in frame for r in range(robots)] for frame in propositions])
+    if not at.any():
+        return np.array([[label in frame] for frame in propositions])
+    return at
+
+
 def order_free_statistics(propositions, positions, fps: float) -> dict[str, float]:
-    """The order-free statistics of one execution (``propositions``: per frame, the objects visited)."""
+    """The order-free statistics of one execution (``propositions``: per frame, the trace's
+    propositions; ``positions``: (frames, robots, >= 2))."""
     positions = np.asarray(positions, dtype=float)
     stats = {}
     for label in OBJECTS:
-        at = np.array([label in frame for frame in propositions])
-        runs = _runs(at)
-        stats[f"share_{label}"] = float(at.mean())
+        at = robots_at(label, propositions, positions.shape[1])
+        runs = np.concatenate([_runs(column) for column in at.T])
+        stats[f"share_{label}"] = float(at.sum() / len(at))
         stats[f"visits_{label}"] = float(len(runs))
         stats[f"longest_{label}"] = float(runs.max() / fps) if len(runs) else 0.0
     stats["idle_share"] = float(idle_frames(positions).mean())
@@ -78,3 +95,28 @@ def episode_table(manifest, root=None, domain: str = "sim") -> pd.DataFrame:
                      "group": f"{ep.layout}-{ep.plan // 2}",
                      **order_free_statistics(trace["propositions"], trace["positions"], trace["fps"])})
     return pd.DataFrame(rows)
+
+
+def _simulated_row(packed) -> dict:
+    from timid.sim.generate import simulate
+
+    job, config = packed
+    _, poses, trace, _ = simulate(job, config)
+    return {"episode": job.id, "task": job.task, "label": job.label, "group": f"{job.layout}-{job.plan // 2}",
+            **order_free_statistics(trace, np.round(poses, 4), config.fps)}
+
+
+def simulated_table(config, seed: int = 0, layouts: tuple[int, ...] | None = None,
+                    workers: int = 1) -> pd.DataFrame:
+    """:func:`episode_table` of the simulated executions ``config`` plans (those of ``layouts``,
+    default all), simulated again without rendering, in ``workers`` processes."""
+    from timid.sim.episodes import plan_jobs
+
+    jobs = [(job, config) for job in plan_jobs(config, seed)
+            if job.domain == "sim" and (layouts is None or job.layout in layouts)]
+    if workers == 1:
+        return pd.DataFrame(map(_simulated_row, jobs))
+    import multiprocessing
+
+    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        return pd.DataFrame(pool.map(_simulated_row, jobs))
