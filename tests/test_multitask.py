@@ -30,9 +30,9 @@ TASKS = ("mutex", "ordering")
     ("all", "mutex", ("ordering",), ("mutex",), "all-but-mutex"),
 ])
 def test_task_keys_name_what_is_trained_and_tested(task, hold_out, train_on, test_on, key):
-    selection = tasksets.select(task, hold_out)
+    selection = tasksets.select(task, hold_out, available=TASKS)  # all: the dataset's tasks
     assert (selection.train, selection.test, selection.key) == (train_on, test_on, key)
-    assert tasksets.parse(key) == selection
+    assert tasksets.parse(key, TASKS) == selection
     assert selection.held_out == hold_out
     assert selection.single == ("mutex" if key == "mutex" else None)
 

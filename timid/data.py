@@ -275,11 +275,19 @@ def several_tasks_training_data(dataset: str, selection: tasksets.TaskSelection,
                         per_task[0].feature_meta, task_prompts)
 
 
+def dataset_tasks(dataset: str, root: str | os.PathLike | None = None) -> tuple[str, ...]:
+    """The tasks a dataset holds: its manifest's episodes' (a release: its benchmark);
+    what the task key ``all`` stands for (:mod:`timid.tasksets`)."""
+    if dataset.startswith(RELEASE_PREFIX):
+        return (dataset[len(RELEASE_PREFIX):],)
+    return tuple(dict.fromkeys(ep.task for ep in load_manifest(dataset, root).episodes))
+
+
 def load_training_data(dataset: str, task: str, backbone: str, prompt_encoder: str,
                        root: str | os.PathLike | None = None, seed: int = 0) -> TrainingData:
     """Either source: ``release:<benchmark>`` or a generated dataset's name; ``task`` is a
     task key (:mod:`timid.tasksets`: one task, several, or one held out)."""
-    selection = tasksets.parse(task)
+    selection = tasksets.resolve(task, None, lambda: dataset_tasks(dataset, root))
     if selection.single is None:
         if dataset.startswith(RELEASE_PREFIX):
             raise TimidError(f"the release {dataset!r} holds one task: train it with --task "

@@ -34,6 +34,7 @@ from timid.data import (
     LoadedVideo,
     TrainingData,
     VideoDataModule,
+    dataset_tasks,
     load_training_data,
     manifest_tests,
     release_training_data,
@@ -126,7 +127,8 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
     domain (empty on DDP ranks other than 0, which do not evaluate, and with
     ``test=False``, which never reads the test split).
     """
-    selection = tasksets.parse(task)  # an unknown task: TimidError naming the choices
+    # an unknown task, or one the dataset does not hold: TimidError naming the choices
+    selection = tasksets.resolve(task, None, lambda: dataset_tasks(dataset, data_root))
     spec = get_spec(model)
     variant = variant or spec.variants[0]
     if variant not in spec.variants:
@@ -233,17 +235,15 @@ def load(ckpt: str | os.PathLike, model: str | None = None,
     except Exception as err:
         raise TimidError(f"{path}: not a readable {name} checkpoint "
                          f"({describe_load_error(err)})") from None
-    if task is not None and module.task != task and task not in _scored_tasks(module.task):
+    if task is not None and module.task != task and task not in prompt_tasks(module):
         raise TimidError(f"{path}: checkpoint trained for task {module.task!r}, not {task!r}")
     return module.eval()
 
 
-def _scored_tasks(key: str) -> tuple[str, ...]:
-    """The tasks a checkpoint of task key ``key`` has prompts for (none if not a key)."""
-    try:
-        return tasksets.parse(key).tasks
-    except TimidError:
-        return ()
+def prompt_tasks(module: MistakeModel) -> tuple[str, ...]:
+    """The tasks a checkpoint has prompts for: those its task key ``all`` stands for
+    (empty for a one-task model)."""
+    return tuple(getattr(module, "prompt_tasks", ()))
 
 
 def score_items(module: MistakeModel, items: list) -> tuple[list[VideoScores], float]:
@@ -301,7 +301,7 @@ def domain_test_sets(module: MistakeModel, dataset: str, domain: str | None = No
         backbone = meta.get("backbone")
         if not backbone:
             raise TimidError("the checkpoint does not name its feature backbone")
-        selection = tasksets.parse(task)
+        selection = tasksets.parse(task, prompt_tasks(module) or None)
         tests = manifest_tests(dataset, selection.test, backbone, selection.single is None,
                                data_root, (domain,) if domain else MANIFEST_DOMAINS)
     if domain:

@@ -40,7 +40,8 @@ def add_arguments(parser) -> None:
     from timid.specs import TASKS
 
     parser.add_argument("--dataset", default=None, help="dataset name (default: the profile's)")
-    parser.add_argument("--tasks", nargs="+", default=list(TASKS), choices=tuple(TASKS))
+    parser.add_argument("--tasks", nargs="+", default=None, choices=tuple(TASKS),
+                        help="tasks to sweep (default: every task of the dataset)")
     add_model_argument(parser)
     parser.add_argument("--variants", nargs="+", default=None, metavar="VARIANT",
                         help="variants to sweep (default: the model's first)")
@@ -55,11 +56,14 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from timid.data import dataset_tasks
     from timid.experiments.sweep import summary, sweep
 
     grid = parse_grid(args.grid)
     options = {} if args.epochs is None else {"epochs": args.epochs}
-    table = sweep(args.dataset or args.profile, args.tasks, grid, args.seeds, out=args.out,
+    dataset = args.dataset or args.profile
+    tasks = args.tasks or list(dataset_tasks(dataset, args.data_root))
+    table = sweep(dataset, tasks, grid, args.seeds, out=args.out,
                   model=args.model, variants=args.variants, profile=args.profile,
                   data_root=args.data_root, progress=not args.no_progress, **options)
     print(summary(table, list(grid)).to_string(index=False, float_format="{:.4g}".format))

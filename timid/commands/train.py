@@ -7,9 +7,9 @@ defaults to ``runs/<dataset>/<task>/<model>/<variant>/seed<k>``. Settings
 default to the profile. ``--dataset release:<benchmark>`` trains on the authors'
 released features.
 
-``--task all`` trains one prompt-conditioned model on every task's videos together,
-each video read with its own task's prompts, and tests it per task and overall
-(``--task mutex+ordering`` names the tasks). ``--hold-out TASK`` leaves that task out
+``--task all`` trains one prompt-conditioned model on the videos of every task the dataset
+holds together, each video read with its own task's prompts, and tests it per task and
+overall (``--task mutex+ordering`` names the tasks). ``--hold-out TASK`` leaves that task out
 of training and tests on it alone, given only its prompts (leave-one-task-out:
 ``--task all --hold-out ordering`` runs as ``runs/<dataset>/all-but-ordering/...``).
 """
@@ -35,7 +35,7 @@ def add_arguments(parser) -> None:
                         help="dataset name (default: the profile's) or release:<benchmark>")
     parser.add_argument("--task", required=True, metavar="TASK",
                         help=f"what it trains on: a task ({', '.join(TASKS)}), several joined "
-                             "by + or a comma, or all")
+                             "by + or a comma, or all (every task of the dataset)")
     parser.add_argument("--hold-out", default=None, choices=tuple(TASKS), metavar="TASK",
                         help="leave this task of --task out of training and test on it alone")
     add_model_argument(parser, variants=True)
@@ -60,16 +60,17 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from timid import tasksets
+    from timid.data import dataset_tasks
     from timid.engine import train
     from timid.io import check_writable_dir
 
-    # a run's own key (all-but-ordering) names the same selection as --task all --hold-out ordering
-    selection = tasksets.parse(args.task) if args.hold_out is None else \
-        tasksets.select(args.task, args.hold_out)
-    task = selection.key
+    # a run's own key (all-but-ordering) names the same selection as --task all --hold-out ordering;
+    # all: every task the dataset holds
+    dataset = args.dataset or args.profile
+    task = tasksets.resolve(args.task, args.hold_out, lambda: dataset_tasks(dataset, args.data_root)).key
     if args.out:
         check_writable_dir(args.out)  # before the work, not after
-    result = train(args.dataset or args.profile, task, model=args.model,
+    result = train(dataset, task, model=args.model,
                    variant=args.variant, profile=args.profile, out=args.out,
                    accelerator=args.accelerator, devices=args.devices, strategy=args.strategy,
                    resume=args.resume, force=args.force, data_root=args.data_root, backbone=args.backbone,

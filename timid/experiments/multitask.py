@@ -45,15 +45,16 @@ def tasks_of(profile: str) -> tuple[str, ...]:
 
 
 def together_key(profile: str) -> str:
-    """The task key of one model for every task of ``profile``."""
-    return tasksets.select(",".join(tasks_of(profile))).key
+    """The task key of one model for every task of ``profile``'s dataset (``all``)."""
+    tasks = tasks_of(profile)
+    return tasksets.select(",".join(tasks), available=tasks).key
 
 
 def prompt_cells(profile: str) -> list[Cell]:
     """Per task, together and unseen: TIMID's cells whose numbers depend on the prompts."""
     tasks = tasks_of(profile)
     keys = [*tasks, together_key(profile),
-            *(tasksets.select(",".join(tasks), held).key for held in tasks)]
+            *(tasksets.select(",".join(tasks), held, tasks).key for held in tasks)]
     return grid([profile], [WEAK], keys, seeds(profile))
 
 
@@ -78,10 +79,9 @@ def normal_only_cells(profile: str) -> list[Cell]:
 
 def setting(key: str) -> str:
     """``per task``, ``together`` or ``unseen``: how a run of task key ``key`` learnt."""
-    selection = tasksets.parse(key)
-    if selection.single is not None:
+    if tasksets.single_task(key) is not None:
         return "per task"
-    return "unseen" if selection.held_out else "together"
+    return "unseen" if tasksets.held_out_task(key) else "together"
 
 
 def by_task(table: pd.DataFrame) -> pd.DataFrame:
@@ -104,8 +104,7 @@ def by_task(table: pd.DataFrame) -> pd.DataFrame:
 
 def _whole_run_task(key: str) -> str:
     """The task a run's rows that name no task belong to."""
-    selection = tasksets.parse(key)
-    return selection.single or selection.held_out or OVERALL
+    return tasksets.single_task(key) or tasksets.held_out_task(key) or OVERALL
 
 
 def prompt_comparison(summary: pd.DataFrame, metric: str = "F1", domain: str = "sim",
@@ -275,7 +274,7 @@ def split_by_rules(dataset: str, tasks: tuple[str, ...], root: str | os.PathLike
         if episode.task not in tasks:
             continue
         trace = read_json(paths.trace_path(dataset, episode.id, root))["propositions"]
-        satisfied = {t: get_task(t).satisfied(trace) for t in tasks}
+        satisfied = {t: get_task(t).satisfied(trace, episode.fps) for t in tasks}
         if len(set(satisfied.values())) > 1:
             found.append((episode, satisfied))
     return found
@@ -295,7 +294,7 @@ def two_rules(module, dataset: str, tasks: tuple[str, ...],
     candidates = []
     for episode, satisfied in split_by_rules(dataset, tasks, root):
         trace = read_json(paths.trace_path(dataset, episode.id, root))["propositions"]
-        labels = {t: get_task(t).frame_labels(trace) for t in tasks}
+        labels = {t: get_task(t).frame_labels(trace, episode.fps) for t in tasks}
         broken = sum(int(labels[t].sum()) for t in tasks if not satisfied[t])
         candidates.append((-broken, episode.id, episode, satisfied, labels))
     if not candidates:
