@@ -4,6 +4,10 @@
 user runs on a 2-core CPU, ``paper`` is the paper's scale. Each profile has a
 section per stage; stages read only their own section. The dataset a profile
 generates is named after the profile, its robot-arm dataset ``<profile>-arm``.
+
+A profile with other tasks is named by its tasks: ``tiny-response+absence`` is
+``tiny`` whose dataset holds the tasks response and absence (:func:`with_tasks`),
+so its dataset, ``tiny-response+absence``, never replaces ``tiny``'s.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
+from timid.errors import TimidError
 from timid.models.lstm_ae.config import LSTMAESettings
 from timid.models.pel4vad.config import PEL4VADSettings
 from timid.models.qwen_vl.config import QwenVLConfig
@@ -168,10 +173,41 @@ class UnknownProfileError(KeyError):
         return f"unknown profile {self.args[0]!r} (choose from: {', '.join(PROFILES)})"
 
 
+TASKS_SEPARATOR = "-"  # between a profile's name and the tasks of a profile with other tasks
+
+
+def with_tasks(profile: Profile, tasks) -> Profile:
+    """``profile`` with a dataset of ``tasks`` (library order), named ``<profile>-<t1>+<t2>``
+    unless they are its own. A task the profile gives no execution count of gets its largest;
+    the ablations keep the tasks they share (none: every task)."""
+    from timid.specs import TASKS, get_task
+
+    for task in tasks:
+        get_task(task)  # unknown: the choices named
+    tasks = tuple(t for t in TASKS if t in set(tasks))
+    config = profile.dataset
+    if tasks == config.tasks:
+        return profile
+    counts = config.plans_per_layout_task
+    if isinstance(counts, (tuple, list)):
+        own = dict(zip(config.tasks, counts))
+        counts = tuple(own.get(t, max(counts)) for t in tasks)
+    ablation = tuple(t for t in profile.experiments.ablation_tasks or () if t in tasks) or None
+    return replace(profile, name=f"{profile.name}{TASKS_SEPARATOR}{'+'.join(tasks)}",
+                   dataset=replace(config, tasks=tasks, plans_per_layout_task=counts),
+                   experiments=replace(profile.experiments, ablation_tasks=ablation))
+
+
 def get_profile(name: str, **overrides: Any) -> Profile:
-    """Return the named profile; ``overrides`` replace whole sections."""
+    """Return the named profile (or one with other tasks, :func:`with_tasks`); ``overrides``
+    replace whole sections."""
+    base, separator, tasks = name.partition(TASKS_SEPARATOR)
     try:
-        profile = PROFILES[name]
+        profile = PROFILES[name] if name in PROFILES or not separator else \
+            with_tasks(PROFILES[base], tasks.split("+"))
     except KeyError:
         raise UnknownProfileError(name) from None
+    if profile.name != name:
+        raise TimidError(f"profile {name!r}: call it {profile.name!r} (its tasks in library order, "
+                         "none when they are the profile's own)")
     return replace(profile, **overrides) if overrides else profile

@@ -8,10 +8,14 @@ code stops the run unless ``--force`` regenerates it. With
 ``--manifest data_manifests/NAME`` it
 rebuilds a committed recipe instead and verifies every checksum. With
 ``--domain arm`` it creates the profile's robot-arm dataset, ``<profile>-arm``
-(task ``grasp``, :mod:`timid.sim.arm`), instead of the multi-robot one.
+(task ``grasp``, :mod:`timid.sim.arm`), instead of the multi-robot one. With
+``--tasks response absence`` the dataset holds those tasks at the profile's scale
+and is named ``<profile>-response+absence`` (the profile of that name,
+:func:`timid.profiles.with_tasks`), beside the profile's own.
 """
 
 from timid.commands import add_data_root_argument, add_profile_argument, positive_int
+from timid.specs import TASKS
 
 HELP = "create the simulated dataset of a profile"
 DOMAINS = ("robots", "arm")
@@ -28,6 +32,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--force", action="store_true",
                         help="regenerate a dataset made by another config, seed or generator code")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument("--tasks", nargs="+", default=None, choices=tuple(TASKS), metavar="TASK",
+                        help=f"the tasks of the dataset ({', '.join(TASKS)}; default: the profile's); "
+                             "other tasks than the profile's make <profile>-<task>+<task>")
     parser.add_argument("--domain", choices=DOMAINS, default="robots",
                         help="robots: the multi-robot dataset <profile> (default); arm: the robot-arm "
                              "dataset <profile>-arm")
@@ -83,8 +90,12 @@ def generate_arm(args):
 
 def run(args) -> int:
     from timid import paths
-    from timid.profiles import get_profile
+    from timid.errors import TimidError
+    from timid.profiles import get_profile, with_tasks
 
+    if args.tasks and (args.domain == "arm" or args.manifest):
+        raise TimidError("--tasks: the tasks of a multi-robot dataset; not with --domain arm or "
+                         "--manifest (a recipe has its own)")
     if args.domain == "arm":
         manifest = generate_arm(args)
     elif args.manifest:
@@ -97,6 +108,8 @@ def run(args) -> int:
         from timid.sim.generate import generate_dataset
 
         profile = get_profile(args.profile)
+        if args.tasks:
+            profile = with_tasks(profile, args.tasks)
         for problem in reopen_bad_episodes(profile, args.seed, args.data_root):
             print(f"redo: {problem}")
         manifest = generate_dataset(profile, root=args.data_root, seed=args.seed, workers=args.workers,
