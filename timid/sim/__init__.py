@@ -3,7 +3,8 @@
 Entry point: :func:`timid.sim.generate.generate_dataset`. Modules: ``layouts``
 (arena and object layouts), ``objects`` (the lion and the ball, placed by
 their meshes), ``plans`` (the generic plan sampler and the trace classifier),
-``motion`` (A* navigation, differential drive, propositions), ``world``
+``motion`` (A* navigation, differential drive, propositions), ``propositions``
+(their names: some robot, one robot, two robots at an object), ``world``
 (PyBullet scene), ``record`` (cameras, sensor model, MP4), ``episodes``
 (episode list, seeds, splits, config checks), ``recipes`` (committed
 ``data_manifests/``), ``probe`` (the order-free probe). Figures live in

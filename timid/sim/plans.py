@@ -17,6 +17,10 @@ it has a normal and a mistake execution of it and keeps one of each for the
 two episodes of a pair, so normal and mistake executions have the same
 content, hence the same distributions of stays, visits and episode length:
 only the timing (which visits overlap, which comes first) tells them apart.
+Nothing here depends on the task but two generic checks read its formulas'
+propositions: a content must be able to make them true (:func:`can_show`), and
+objects the task watches per robot count their visits per robot
+(:func:`shows_every_visit`).
 """
 
 from __future__ import annotations
