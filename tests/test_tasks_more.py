@@ -384,3 +384,15 @@ def test_cli_generate_takes_tasks_only_for_the_multi_robot_dataset(tmp_path, cap
     with pytest.raises(SystemExit):
         main(["generate", "--tasks", "juggling"])
     assert "invalid choice: 'juggling'" in capsys.readouterr().err
+
+
+def test_resolve_names_a_bad_key_before_reading_the_dataset():
+    def unread():
+        raise AssertionError("the dataset was read")
+
+    assert tasksets.resolve("response", None, unread).single == "response"  # one task: nothing to resolve
+    with pytest.raises(TimidError, match="unknown task 'juggling'"):
+        tasksets.resolve("mutex+juggling", None, unread)
+    with pytest.raises(TimidError, match="not among the tasks"):
+        tasksets.resolve("mutex+ordering", "absence", unread)
+    assert tasksets.resolve("all", "absence", lambda: ("absence", "exclusive")).key == "all-but-absence"

@@ -119,12 +119,13 @@ def parse(key: str, available: Iterable[str] | None = None) -> TaskSelection:
 
 def resolve(key: str, hold_out: str | None, available: Callable[[], Iterable[str]]) -> TaskSelection:
     """:func:`parse` of ``key`` (or :func:`select` with ``hold_out``), checked against the task
-    library first, so a bad key is named before ``available()`` (the dataset's tasks) is read."""
+    library first, so a bad key is named before ``available()`` (the dataset's tasks) is read;
+    a one-task key needs no dataset (what the dataset lacks for it, its data name)."""
     def choose(tasks):
         return parse(key, tasks) if hold_out is None else select(key, hold_out, tasks)
 
-    choose(TASKS)
-    return choose(available())
+    selection = choose(TASKS)
+    return selection if selection.single is not None else choose(available())
 
 
 def single_task(key: str) -> str | None:
