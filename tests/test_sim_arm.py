@@ -165,3 +165,16 @@ def test_frame_probe_reads_the_food_and_scores_the_test_frames(built):
     assert stats[0, :3].tolist() == [0, -1, -1]
     assert stats[1, :3] == pytest.approx([0.04, 0.25, 0.65])
     assert 0 <= probe_auc(manifest, root) <= 1
+
+
+def test_grasp_is_the_task_librarys_and_reads_only_the_arms_propositions():
+    from timid import tasksets
+    from timid.sim.arm import labels
+    from timid.specs import TASKS, check_propositions, get_task
+
+    assert labels.GRASP is get_task("grasp") is TASKS["grasp"]
+    check_propositions(labels.GRASP, labels.PROPOSITIONS)  # no unknown proposition
+    assert tasksets.parse("grasp").single == "grasp"  # `--task grasp` on the arm's dataset
+    trace = [{"due"}, {"due", "held", "grip", "lifted"}, {"due"}, set()]
+    assert labels.GRASP.frame_labels(trace).tolist() == [1, 0, 1, 0]
+    assert not labels.GRASP.satisfied(trace) and labels.GRASP.satisfied([set(), {"due", "held"}])

@@ -48,7 +48,11 @@ lion, :mod:`timid.sim.propositions`):
 ``F M`` is equivalent to ``!φ`` for mutex and exclusive (φ = ``G !M``), and by
 duality for three more: ``!G(lion -> F ball)`` is ``F(lion & G !ball)``, the same
 with ``F[0,8s]`` for deadline, and ``!G(ball -> G !lion)`` is ``F(ball & F lion)``,
-a lion frame at or after a ball frame, which is ``F(lion & O ball)``. For ordering
+a lion frame at or after a ball frame, which is ``F(lion & O ball)``.
+
+The robot-arm domain (:mod:`timid.sim.arm`) has its own propositions: grasp, φ =
+``G (due -> held)``, M = ``due & !held``: the frames in which the arm should hold
+the food (carrying or lowering it) and does not; ``F M`` is ``!φ``. For ordering
 the two differ only on traces where neither object is ever visited (φ fails
 because the ball is never reached, yet no frame shows the mistake); the dataset
 generator keeps no such execution, so video label and frame labels always agree.
@@ -496,6 +500,16 @@ TASKS: dict[str, Task] = {
         prompt="robot IN lion ALONE",
         mistake_prompt="robot IN lion WITH another robot",
         description="Exclusive access: never two robots at the lion at once.",
+    ),
+    # the robot-arm domain (timid.sim.arm.labels): "due" while the script carries or lowers the
+    # food, "held" while both fingers touch it and it is lifted
+    "grasp": Task(
+        name="grasp",
+        formula="G (due -> held)",
+        mistake_formula="due & !held",
+        prompt="robot grabs the food",
+        mistake_prompt="robot does not grab the food",
+        description="Execution: the arm grabs the food and holds it while carrying it to the bowl.",
     ),
 }
 

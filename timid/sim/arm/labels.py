@@ -17,20 +17,13 @@ Only ``due`` comes from the script; whether the food is held is what happened.
 from __future__ import annotations
 
 from timid.sim.arm.scene import FINGERS, FOOD_HALF, ArmScene
-from timid.specs import Task
+from timid.specs import get_task
 
 LIFT = 0.03  # metres above the resting height
 DUE_PHASES = ("carry", "lower")
 PROPOSITIONS = ("due", "grip", "held", "lifted")
 
-GRASP = Task(
-    name="grasp",
-    formula="G (due -> held)",
-    mistake_formula="due & !held",
-    prompt="robot grabs the food",
-    mistake_prompt="robot does not grab the food",
-    description="Execution: the arm grabs the food and holds it while carrying it to the bowl.",
-)
+GRASP = get_task("grasp")  # the task library's; its propositions are those of this module
 
 
 def frame_propositions(scene: ArmScene, phase: str) -> frozenset[str]:
