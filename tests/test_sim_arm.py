@@ -178,3 +178,14 @@ def test_grasp_is_the_task_librarys_and_reads_only_the_arms_propositions():
     trace = [{"due"}, {"due", "held", "grip", "lifted"}, {"due"}, set()]
     assert labels.GRASP.frame_labels(trace).tolist() == [1, 0, 1, 0]
     assert not labels.GRASP.satisfied(trace) and labels.GRASP.satisfied([set(), {"due", "held"}])
+
+
+def test_arm_data_go_stale_when_what_they_build_on_changes(monkeypatch):
+    from timid.sim.arm import generate as arm_generate
+
+    seen = []
+    monkeypatch.setattr(arm_generate, "digest_sources", lambda files: seen.extend(files) or "d")
+    arm_generate.source_digest()
+    names = {f.relative_to(paths.REPO_ROOT).as_posix() for f in seen}
+    assert {"timid/specs.py", "timid/sim/record.py", "timid/sim/driver.py",
+            "timid/sim/episodes.py", "timid/sim/arm/scene.py", "timid/sim/arm/labels.py"} <= names

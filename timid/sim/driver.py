@@ -11,6 +11,7 @@ manifest, with a sha256 per file, once every episode is done.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import multiprocessing
 import shutil
 import signal
@@ -27,6 +28,19 @@ from timid.io import read_json, sha256_file
 from timid.manifest import Episode, Manifest, save_manifest
 
 DATA_PARTS = ("videos", "labels", "traces")
+
+
+def generator_sources() -> list[Path]:
+    """The source a simulated dataset depends on: ``timid/specs.py`` and ``timid/sim/*.py``."""
+    return [paths.REPO_ROOT / "timid" / "specs.py"] + sorted((paths.REPO_ROOT / "timid" / "sim").glob("*.py"))
+
+
+def digest_sources(files: Sequence[Path]) -> str:
+    """A short digest of the files' repository paths and contents."""
+    digest = hashlib.sha256()
+    for file in files:
+        digest.update(file.relative_to(paths.REPO_ROOT).as_posix().encode() + b"\0" + file.read_bytes())
+    return digest.hexdigest()[:12]
 
 
 def _run_packed(packed) -> Episode:

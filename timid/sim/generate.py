@@ -23,7 +23,7 @@ from timid.manifest import Episode, Manifest
 from timid.profiles import DatasetConfig, Profile
 from timid.sim import layouts as layout_facts
 from timid.sim import motion
-from timid.sim.driver import drive, finished_frames
+from timid.sim.driver import digest_sources, drive, finished_frames, generator_sources
 from timid.sim.episodes import EpisodeJob, plan_jobs
 from timid.sim.layouts import depot_slots, get_layouts
 from timid.sim.plans import (
@@ -47,11 +47,7 @@ CHUNK = 2  # jobs a worker takes at once: the two episodes of a pair, adjacent i
 
 def source_digest() -> str:
     """A digest of the source of ``timid/specs.py`` and every module of ``timid/sim/``."""
-    digest = hashlib.sha256()
-    files = [paths.REPO_ROOT / "timid" / "specs.py"] + sorted((paths.REPO_ROOT / "timid" / "sim").glob("*.py"))
-    for file in files:
-        digest.update(file.relative_to(paths.REPO_ROOT).as_posix().encode() + b"\0" + file.read_bytes())
-    return digest.hexdigest()[:12]
+    return digest_sources(generator_sources())
 
 
 def code_version() -> str:

@@ -22,18 +22,16 @@ from timid.profiles import ArmConfig, Profile
 from timid.sim.arm import episode as arm_episode
 from timid.sim.arm.config import check_config, dataset_name
 from timid.sim.arm.jobs import TASK, ArmJob, plan_arm_jobs
-from timid.sim.driver import drive, finished_frames
+from timid.sim.driver import digest_sources, drive, finished_frames, generator_sources
 from timid.sim.record import write_video
 
 PACKAGE = Path(__file__).resolve().parent
 
 
 def source_digest() -> str:
-    """A digest of every module of ``timid/sim/arm/`` (the robot generator's digest does not cover them)."""
-    digest = hashlib.sha256()
-    for file in sorted(PACKAGE.glob("*.py")):
-        digest.update(file.relative_to(paths.REPO_ROOT).as_posix().encode() + b"\0" + file.read_bytes())
-    return digest.hexdigest()[:12]
+    """A digest of every module of ``timid/sim/arm/`` and of what they build on (the task
+    library, the renderer, the driver: :func:`~timid.sim.driver.generator_sources`)."""
+    return digest_sources(generator_sources() + sorted(PACKAGE.glob("*.py")))
 
 
 def code_version() -> str:
