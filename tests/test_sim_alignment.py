@@ -40,8 +40,11 @@ def test_trace_holds_the_objects_near_a_robot_in_the_same_frame():
     layout = LAYOUTS[episode.layout]
     assert len(trace) == len(poses)
     for frame, (pose, near) in enumerate(zip(poses, trace)):
-        expected = {label for label, x, y in layout.objects
-                    if np.hypot(pose[:, 0] - x, pose[:, 1] - y).min() < PROXIMITY_RADIUS}
+        expected = set()
+        for label, x, y in layout.objects:  # some robot, each robot, two or more robots
+            robots = np.flatnonzero(np.hypot(pose[:, 0] - x, pose[:, 1] - y) < PROXIMITY_RADIUS)
+            expected |= ({label} | {f"{label}_r{r}" for r in robots}) if len(robots) else set()
+            expected |= {f"{label}2"} if len(robots) >= 2 else set()
         assert near == expected, frame
     assert len({frozenset(near) for near in trace}) > 2  # robots come and go
 

@@ -106,7 +106,7 @@ def test_motion_is_smooth_and_speed_limited():
     step = np.hypot(*np.diff(poses[:, 0, :2], axis=0).T)
     assert step.max() <= MAX_SPEED / fps + 1e-6
     trace = propositions(layout, poses)
-    assert {"ball"} in trace and "lion" not in set().union(*trace)
+    assert {"ball", "ball_r0"} in trace and "lion" not in set().union(*trace)  # robot 0 alone
     assert math.dist(poses[-1, 0, :2], start[0, :2]) < 0.06  # back home
 
 
