@@ -189,3 +189,18 @@ def test_arm_data_go_stale_when_what_they_build_on_changes(monkeypatch):
     names = {f.relative_to(paths.REPO_ROOT).as_posix() for f in seen}
     assert {"timid/specs.py", "timid/sim/record.py", "timid/sim/driver.py",
             "timid/sim/episodes.py", "timid/sim/arm/scene.py", "timid/sim/arm/labels.py"} <= names
+
+
+def test_grasp_trains_and_tests_on_the_arms_dataset_through_the_same_pipeline(built, tmp_path):
+    """Downstream unchanged: features, prompts and TIMID's training read the arm's dataset."""
+    from timid.cli import main
+
+    root, _ = built
+    common = ["--profile", "tiny", "--data-root", str(root)]
+    assert main(["extract", "--dataset", NAME, "--no-progress", *common]) == 0
+    out = tmp_path / "run"
+    assert main(["train", "--dataset", NAME, "--task", "grasp", "--out", str(out), *common]) == 0
+    metrics = read_json(out / "metrics.json")
+    assert metrics["task"] == "grasp" and metrics["dataset"] == NAME
+    sim = metrics["test"]["sim"]
+    assert sim["videos"] > 0 and sim["positive_segments"] > 0 and 0 <= sim["roc_auc"] <= 1
