@@ -236,10 +236,9 @@ def normal_only_comparison(summary: pd.DataFrame, metric: str = "F1", domain: st
     for task, group in rows.groupby("task", sort=False):
         index = {(r["model"], r["variant"]): r for _, r in group.iterrows()}
         weak = index.get(WEAK)
-        for pair in index:
+        for pair, r in index.items():
             if pair == WEAK:
                 continue
-            r = index[pair]
             out.append({"task": task, "normal only": "/".join(pair),
                         "normal-only": mean_std(r["mean"], r["std"], int(r["n"]), scale),
                         "weak TIMID": "-" if weak is None else

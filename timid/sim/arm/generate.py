@@ -2,7 +2,8 @@
 
 Per episode: one MP4 per view, then the frame labels, then the trace, each
 atomic; the trace marks the episode finished, so a rerun skips it. Episodes
-made by another recipe (config, seed or this package's source) stop the run
+made by another recipe (config, seed, or the source of this package and of
+what it builds on: :func:`source_digest`) stop the run
 unless ``force`` regenerates the dataset. The manifest comes last.
 """
 
