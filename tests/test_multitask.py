@@ -170,3 +170,84 @@ def test_cli_trains_leave_one_task_out_into_its_key(root, capsys):
     assert main(["train", "--task", "mutex", "--hold-out", "ordering", "--profile", "tiny",
                  "--data-root", str(root)]) == 2
     assert "not among the tasks of --task 'mutex'" in capsys.readouterr().err
+
+
+# -- a leave-one-task-out run that has a one-task twin ---------------------------------------------
+@pytest.fixture(scope="module")
+def twins(root):
+    """``all-but-ordering`` trained for real, and its twin ``mutex``, with the same seed."""
+    runs = {key: train("synth", key, out=root / f"twin-{key}", data_root=root, epochs=2, seed=3,
+                       **TRAIN) for key in ("all-but-ordering", "mutex", "ordering")}
+    return runs
+
+
+def mutex_test_scores(run):
+    """The segment scores of the mutex test videos, read with the mutex prompts."""
+    module = load(run.best_checkpoint)
+    data = load_training_data("synth", "mutex", BACKBONE, ENCODER, module_root(run), 0)
+    return [module.score_video(LoadedVideo.of(item)) for item in data.tests["sim"]]
+
+
+def module_root(run):
+    return run.out_dir.parent
+
+
+def test_which_task_key_has_a_one_task_twin(root, tmp_path):
+    from timid.engine import training_twin
+
+    assert training_twin("synth", "all-but-ordering", root) == "mutex"
+    assert training_twin("synth", "all-but-mutex", root) == "ordering"
+    assert training_twin("synth", "all", root) is None
+    assert training_twin("synth", "mutex", root) is None
+    make_feature_tree(tmp_path, dataset="three", tasks=("mutex", "ordering", "response"),
+                      dim=16, text_dim=8)
+    assert training_twin("three", "all-but-ordering", tmp_path) is None  # learns two tasks
+
+
+def test_leaving_one_of_two_tasks_out_learns_what_the_other_task_alone_learns(twins):
+    """The premise of taking a twin's weights: trained apart, the two runs score every video the
+    same up to float rounding (one shared prompt pair against a pair gathered per video)."""
+    held, alone, other = (mutex_test_scores(twins[k]) for k in ("all-but-ordering", "mutex", "ordering"))
+    assert len(held) == len(alone) > 0
+    assert all(np.allclose(a, b, rtol=1e-4, atol=1e-6) for a, b in zip(held, alone))
+    assert not all(np.allclose(a, b, rtol=1e-4, atol=1e-6) for a, b in zip(held, other))
+
+
+def test_a_run_with_its_twins_weights_tests_as_the_run_trained_for_real(root, twins):
+    taken = train("synth", "all-but-ordering", out=root / "taken", data_root=root, epochs=2, seed=3,
+                  trained_as=twins["mutex"].best_checkpoint, **TRAIN)
+    trained = twins["all-but-ordering"].metrics
+    assert set(taken.metrics) == set(trained) == {"sim/ordering", "shifted/ordering"}
+    for domain, metrics in trained.items():
+        quality = {k: v for k, v in metrics.items() if k != "inference_seconds"}
+        assert {k: taken.metrics[domain][k] for k in quality} == pytest.approx(quality, rel=1e-4,
+                                                                               abs=1e-6)
+    module = load(taken.best_checkpoint, task="ordering")
+    ordering = np.load(paths.prompt_feature_path("synth", ENCODER, "ordering", root))
+    np.testing.assert_array_equal(module.task_prompts[module.prompt_tasks.index("ordering")], ordering)
+    assert not (root / "taken" / "logs").exists()  # nothing was trained
+
+
+def test_the_weights_of_a_run_on_other_videos_are_refused(root, twins, tmp_path):
+    with pytest.raises(TimidError, match="other statistics, so trained on other videos"):
+        train("synth", "all-but-ordering", out=tmp_path / "wrong", data_root=root, epochs=2,
+              seed=3, trained_as=twins["ordering"].best_checkpoint, **TRAIN)
+    with pytest.raises(TimidError, match="another network"):
+        train("synth", "all-but-ordering", out=tmp_path / "other", data_root=root, epochs=2,
+              seed=3, trained_as=twins["mutex"].best_checkpoint, hidden_dim=64, **TRAIN)
+    assert not (tmp_path / "wrong" / "metrics.json").exists()
+
+
+def test_a_grid_trains_the_twin_once_and_tests_the_held_out_task_with_its_weights(root, tmp_path):
+    from timid.experiments.grid import Cell, run_records
+
+    cells = [Cell("synth", "timid", "full", key, 0) for key in ("all-but-ordering", "mutex")]
+    options = {"backbone": BACKBONE, "prompt_encoder": ENCODER, "epochs": 1}
+    held, alone = run_records(cells, tmp_path, "tiny", root, options, progress=False, jobs=2)
+    assert held["trained_as"] == str(cells[1].run_dir(tmp_path))
+    assert held["train_seconds"] == alone["train_seconds"]
+    assert set(held["test"]) == {"sim/ordering", "shifted/ordering"}
+    assert "trained_as" not in alone and (cells[1].run_dir(tmp_path) / "logs").is_dir()
+    assert not (cells[0].run_dir(tmp_path) / "logs").exists()
+    again = run_records(cells[:1], tmp_path, "tiny", root, options, progress=False)
+    assert again == [held]

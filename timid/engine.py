@@ -108,7 +108,7 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
           resume: bool = False, force: bool = False, data_root: str | os.PathLike | None = None,
           backbone: str | None = None, prompt_encoder: str | None = None,
           epochs: int | None = None, seed: int = 0, progress: bool = True, test: bool = True,
-          **overrides: Any) -> TrainResult:
+          trained_as: str | os.PathLike | None = None, **overrides: Any) -> TrainResult:
     """Train a registered model on one task, keep its validation checkpoint and test it.
 
     ``task`` is a task key (:mod:`timid.tasksets`): one task, ``all`` (one model for every
@@ -126,6 +126,11 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
     an error, never overwritten. Returns the kept checkpoint and its test metrics per
     domain (empty on DDP ranks other than 0, which do not evaluate, and with
     ``test=False``, which never reads the test split).
+
+    ``trained_as``: the kept checkpoint of a finished run that learnt what this one would
+    (the same model, settings, seed, training and validation videos, e.g. the one-task twin
+    of a leave-one-task-out run on a dataset of two tasks, :func:`training_twin`): its
+    weights are taken, with no training, after checking that both models are built alike.
     """
     # an unknown task, or one the dataset does not hold: TimidError naming the choices
     selection = tasksets.resolve(task, None, lambda: dataset_tasks(dataset, data_root))
@@ -159,12 +164,13 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
                                   prompt_encoder or features.prompt_encoder, data_root, seed)
         return _fit(cls, settings, variant, dataset, task, model, run_dir, out_dir, data,
                     seed=seed, accelerator=accelerator, devices=devices, strategy=strategy,
-                    progress=progress, test=test)
+                    progress=progress, test=test, trained_as=trained_as)
 
 
 def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_dir: Path,
          out_dir: Path, data: TrainingData, *, seed: int, accelerator: str, devices: int,
-         strategy: str, progress: bool, test: bool) -> TrainResult:
+         strategy: str, progress: bool, test: bool,
+         trained_as: str | os.PathLike | None = None) -> TrainResult:
     """Fit in ``run_dir`` (``out_dir`` itself, or its replacement being built) and test."""
     last = run_dir / "checkpoints" / "last.ckpt"
     L.seed_everything(seed, workers=True, verbose=False)
@@ -182,7 +188,9 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
             "enable_progress_bar": progress,
             "enable_model_summary": False, "log_every_n_steps": 1, "num_sanity_val_steps": 0,
         } | module.trainer_arguments()))
-        if cls.variant_learning_type(variant) == "zero_shot":
+        if trained_as is not None:
+            take_weights(module, Path(trained_as))
+        if trained_as is not None or cls.variant_learning_type(variant) == "zero_shot":
             trainer.strategy.connect(module)
             trainer.save_checkpoint(last, weights_only=False)
         else:
@@ -198,6 +206,39 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
         "checkpoint": str(final), "model": model, "variant": variant, "task": task,
         "dataset": dataset, "seed": seed, "test": metrics})
     return TrainResult(out_dir, final, metrics)
+
+
+def take_weights(module: MistakeModel, checkpoint: Path) -> None:
+    """Load into ``module`` the weights of ``checkpoint``, a run that learnt what ``module``
+    would: the same model and network, and the same standardisation statistics (so the same
+    training videos); the prompts of the tasks ``module`` is tested on are its own."""
+    import torch
+
+    other = load(checkpoint, model=module.name)
+    mine, theirs = module.state_dict(), other.state_dict()
+    prompts = {"task_prompts", "prompts"}
+    differ = sorted(k for k in set(mine) | set(theirs) if k not in prompts and (
+        k not in mine or k not in theirs or mine[k].shape != theirs[k].shape))
+    if getattr(module, "config", None) != getattr(other, "config", None) or differ:
+        raise TimidError(f"{checkpoint}: another network ({differ[0] if differ else 'its config'} "
+                         "differs); it did not learn what this run would")
+    stats = [k for k in mine if k.startswith("feature_")]
+    if any(not torch.equal(mine[k], theirs[k]) for k in stats):
+        raise TimidError(f"{checkpoint}: standardised with other statistics, so trained on other "
+                         "videos; it did not learn what this run would")
+    module.load_state_dict({k: v for k, v in theirs.items() if k not in prompts} |
+                           {k: v for k, v in mine.items() if k in prompts})
+
+
+def training_twin(dataset: str, task: str, data_root: str | os.PathLike | None = None) -> str | None:
+    """The one-task key that trains as the task key ``task`` does, or ``None``: a
+    leave-one-task-out run whose other tasks are one learns that task alone, with its videos
+    and prompts (``all-but-mutex`` on a dataset of mutex and ordering: ``ordering``), the same
+    weights up to float rounding (its prompt pair is gathered per video, not shared)."""
+    if tasksets.held_out_task(task) is None:
+        return None
+    selection = tasksets.resolve(task, None, lambda: dataset_tasks(dataset, data_root))
+    return selection.train[0] if len(selection.train) == 1 else None
 
 
 def store_validation_alarm(best: Path, validation: list) -> None:

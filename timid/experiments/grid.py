@@ -25,7 +25,7 @@ import os
 import time
 from collections.abc import Iterable
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -60,15 +60,25 @@ def grid(datasets: Iterable[str], models: Iterable[tuple[str, str]], tasks: Iter
             in itertools.product(datasets, models, tasks, seeds)]
 
 
-def train_cell(cell: Cell, run_dir: Path, profile: str, data_root,
-               options: dict[str, Any]) -> tuple[dict[str, dict[str, float]], Path]:
-    """Train and test one cell; returns its test metrics per domain and its checkpoint."""
+def train_cell(cell: Cell, run_dir: Path, profile: str, data_root, options: dict[str, Any],
+               trained_as: str | None = None) -> tuple[dict[str, dict[str, float]], Path]:
+    """Train and test one cell (``trained_as``: with the weights of that checkpoint, no
+    training); returns its test metrics per domain and its checkpoint."""
     from timid.engine import train
 
     result = train(cell.dataset, cell.task, model=cell.model, variant=cell.variant,
-                   profile=profile, out=run_dir,
-                   data_root=data_root, seed=cell.seed, resume=True, progress=False, **options)
+                   profile=profile, out=run_dir, data_root=data_root, seed=cell.seed,
+                   resume=True, progress=False, trained_as=trained_as, **options)
     return result.metrics, result.best_checkpoint
+
+
+def twin_cell(cell: Cell, data_root: str | os.PathLike | None = None) -> Cell | None:
+    """The one-task cell that trains as ``cell`` does (:func:`timid.engine.training_twin`),
+    or ``None``: such a cell takes its twin's weights instead of training them again."""
+    from timid.engine import training_twin
+
+    task = training_twin(cell.dataset, cell.task, data_root)
+    return None if task is None else replace(cell, task=task)
 
 
 @dataclass
@@ -102,7 +112,9 @@ def run_cell(cell: Cell, runs: str | os.PathLike, profile: str,
     """The record of one cell: read back when finished, else trained, tested and saved.
 
     ``options`` go to training as they are (``backbone``, ``epochs``, ...) and are
-    part of what a finished record must match.
+    part of what a finished record must match. A cell with a :func:`twin_cell` is tested
+    with the weights of its twin (run first when it is not finished); its record names the
+    twin (``trained_as``) and gives the twin's training time.
     """
     options = dict(options or {})
     run_dir = cell.run_dir(runs)
@@ -115,10 +127,19 @@ def run_cell(cell: Cell, runs: str | os.PathLike, profile: str,
                              f"({ {k: record.get(k) for k in setup} }, not {setup}); "
                              "remove the folder to rerun it")
         return record
-    start = time.perf_counter()
-    metrics, checkpoint = train_cell(cell, run_dir, profile, data_root, options)
-    record = setup | {"test": metrics, "checkpoint": str(checkpoint),
-                      "train_seconds": round(time.perf_counter() - start, 2)}
+    twin = twin_cell(cell, data_root)
+    if twin is not None:
+        trained = run_cell(twin, runs, profile, data_root, options)
+        metrics, checkpoint = train_cell(cell, run_dir, profile, data_root, options,
+                                         trained_as=trained["checkpoint"])
+        record = setup | {"test": metrics, "checkpoint": str(checkpoint),
+                          "train_seconds": trained["train_seconds"],
+                          "trained_as": str(twin.run_dir(runs))}
+    else:
+        start = time.perf_counter()
+        metrics, checkpoint = train_cell(cell, run_dir, profile, data_root, options)
+        record = setup | {"test": metrics, "checkpoint": str(checkpoint),
+                          "train_seconds": round(time.perf_counter() - start, 2)}
     atomic_write_json(record_file, record)
     return record
 
@@ -148,8 +169,9 @@ def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
     """Run (or read back) every distinct cell; their records in order of first appearance.
 
     ``jobs`` cells train at once in their own processes (default: the profile's
-    ``experiments.jobs``); finished cells are read back here. The first failure
-    stops the cells not yet started and is raised.
+    ``experiments.jobs``); finished cells are read back here, and so are the cells that
+    take a twin's weights (:func:`twin_cell`), once every cell that trains is done. The
+    first failure stops the cells not yet started and is raised.
     """
     from tqdm.auto import tqdm
 
@@ -159,7 +181,8 @@ def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
     jobs = int(jobs or get_profile(profile).experiments.jobs)
     if jobs < 1:
         raise TimidError(f"jobs must be at least 1, not {jobs}")
-    todo = [cell for cell in distinct if not (cell.run_dir(runs) / RECORD).exists()]
+    todo = [cell for cell in distinct if not (cell.run_dir(runs) / RECORD).exists()
+            and twin_cell(cell, data_root) is None]
     bar = tqdm(total=len(distinct), desc="cells", unit="run", disable=not progress)
     if jobs == 1 or len(todo) < 2:
         records = []
@@ -168,8 +191,8 @@ def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
             bar.update()
         bar.close()
         return records
-    records = {cell: run_cell(cell, runs, profile, data_root, options)
-               for cell in distinct if cell not in todo}  # read back (and checked) here
+    records = {cell: run_cell(cell, runs, profile, data_root, options)  # read back (and checked)
+               for cell in distinct if (cell.run_dir(runs) / RECORD).exists()}
     bar.update(len(records))
     threads = max(1, (os.cpu_count() or 1) // jobs)
     with ProcessPoolExecutor(min(jobs, len(todo)), mp_context=multiprocessing.get_context("spawn"),
@@ -187,6 +210,10 @@ def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
                     raise future.exception()
                 records[cell] = future.result()
                 bar.update()
+    for cell in distinct:  # the twins' weights: their twins are trained now
+        if cell not in records:
+            records[cell] = run_cell(cell, runs, profile, data_root, options)
+            bar.update()
     bar.close()
     return [records[cell] for cell in distinct]
 

@@ -7,7 +7,8 @@ are read back and chapters share runs):
 * **together**: one TIMID for every task (task key ``all``, :mod:`timid.tasksets`), each
   video with its own prompts, tested per task and overall;
 * **unseen**: leave-one-task-out (``all-but-<task>``), tested on the held-out task given
-  only its prompts;
+  only its prompts (on a dataset of two tasks the other task's per-task weights, which are
+  what it would learn: :func:`timid.experiments.grid.twin_cell`);
 * **normal only**: the models that never see a mistake video, the LSTM auto-encoder and
   TIMID from pseudo-mistakes (the synthesis variants of the profile's
   ``experiments.synthesis``), beside weakly supervised TIMID.
