@@ -102,6 +102,26 @@ def test_training_picks_one_crop_of_the_video(tmp_path):
     assert any(np.array_equal(sample, crop) for crop in crops)
 
 
+def test_features_are_read_once_while_they_fit_and_stay_as_read(tmp_path, monkeypatch):
+    import timid.data as data_module
+
+    make_feature_tree(tmp_path, crops=2)
+    items = manifest_videos("synth", "mutex", "train", BACKBONE, tmp_path)[:3]
+    reads, read = [], type(items[0]).load_features
+    monkeypatch.setattr(type(items[0]), "load_features", lambda self: reads.append(self.key) or read(self))
+    room = items[0].load_features().nbytes + items[1].load_features().nbytes
+    reads.clear()
+    monkeypatch.setattr(data_module, "KEPT_FEATURE_BYTES", room)  # for the first two videos
+    dataset = FeatureDataset(items, training=False, max_seqlen=200)
+    for _ in range(3):
+        for index in range(3):
+            sample = dataset[index]["features"]
+            sample.add_(1.0)  # a caller's change never reaches the kept features
+    assert reads.count(items[0].key) == reads.count(items[1].key) == 1
+    assert reads.count(items[2].key) == 3  # no room left: read every time
+    np.testing.assert_array_equal(dataset[0]["features"].numpy(), items[0].load_features())
+
+
 def test_uniform_bins_average_long_videos():
     features = np.arange(10, dtype=np.float32)[:, None]
     binned = uniform_bins(features, 5)

@@ -58,6 +58,19 @@ def test_a_finished_cell_is_read_back_not_rerun(ran, monkeypatch):
         run_grid(cells, root / "runs", "tiny", root, OPTIONS | {"epochs": 3}, progress=False)
 
 
+def test_a_cell_trained_before_by_timid_train_keeps_that_training_time(ran, tmp_path):
+    from timid.engine import train
+
+    root, cells, _ = ran
+    cell = cells[0]
+    trained = train(cell.dataset, cell.task, out=cell.run_dir(tmp_path), data_root=root,
+                    profile="tiny", seed=cell.seed, progress=False, **OPTIONS)
+    assert trained.train_seconds > 0
+    record = run_records([cell], tmp_path, "tiny", root, OPTIONS, progress=False)[0]
+    assert record["train_seconds"] == trained.train_seconds  # the fit's, not the read-back's
+    assert record["test"] == trained.metrics
+
+
 def _test_metrics(record: dict) -> dict:
     return {domain: {k: v for k, v in found.items() if k != "inference_seconds"}
             for domain, found in record["test"].items()}

@@ -315,27 +315,46 @@ def uniform_bins(features: np.ndarray, bins: int | None) -> np.ndarray:
     return np.stack([features[a:b].mean(0) for a, b in zip(edges[:-1], edges[1:])])
 
 
+#: Bytes of features a :class:`FeatureDataset` keeps after their first read (so the epochs
+#: after the first read no file while the videos fit; larger splits read the rest each time).
+KEPT_FEATURE_BYTES = 1 << 30
+
+
 class FeatureDataset(Dataset):
     """Training: one random crop per video, at most ``max_seqlen`` steps; eval: all crops."""
 
     def __init__(self, items: list, training: bool, max_seqlen: int | None,
                  dim: int | None = None) -> None:
         self.items, self.training, self.max_seqlen, self.dim = items, training, max_seqlen, dim
+        self.kept: dict[int, np.ndarray] = {}
+        self.kept_bytes = 0
 
     def __len__(self) -> int:
         return len(self.items)
 
     def __getitem__(self, index: int) -> dict[str, Any]:
         item = self.items[index]
+        features = self.features(index)
+        if self.training:
+            crop = int(torch.randint(features.shape[0], ()).item())
+            features = uniform_bins(features[crop], self.max_seqlen)
+        return {"features": torch.tensor(features),  # a copy: the kept array stays as read
+                "label": item.label, "key": item.key, "task": item_task(item)}
+
+    def features(self, index: int) -> np.ndarray:
+        """The checked ``(C, T, D)`` features of video ``index``, kept after the first read
+        while :data:`KEPT_FEATURE_BYTES` allow."""
+        if index in self.kept:
+            return self.kept[index]
+        item = self.items[index]
         features = item.load_features()
         if self.dim is not None and features.shape[-1] != self.dim:
             raise TimidError(f"{getattr(item, 'feature_file', f'video {item.key}')}: feature "
                              f"dimension {features.shape[-1]}, expected {self.dim}")
-        if self.training:
-            crop = int(torch.randint(features.shape[0], ()).item())
-            features = uniform_bins(features[crop], self.max_seqlen)
-        return {"features": torch.from_numpy(np.ascontiguousarray(features)),
-                "label": item.label, "key": item.key, "task": item_task(item)}
+        if self.kept_bytes + features.nbytes <= KEPT_FEATURE_BYTES:
+            self.kept[index] = features
+            self.kept_bytes += features.nbytes
+        return features
 
 
 def collate_padded(batch: list[dict[str, Any]]) -> dict[str, Any]:

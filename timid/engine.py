@@ -58,6 +58,7 @@ class TrainResult:
     best_checkpoint: Path
     metrics: dict[str, dict[str, float]] = field(default_factory=dict)
     already_finished: bool = False  # ``resume`` found the run finished and did nothing
+    train_seconds: float | None = None  # the fit's wall time (a resumed fit: since the resume)
 
 
 def default_out_dir(dataset: str, task: str, model: str, variant: str, seed: int) -> Path:
@@ -155,7 +156,8 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
                          "remove the old run or choose another --out")
     if resume and finished.is_file():
         found = read_json(finished)
-        return TrainResult(out_dir, Path(found["checkpoint"]), found["test"], already_finished=True)
+        return TrainResult(out_dir, Path(found["checkpoint"]), found["test"], already_finished=True,
+                           train_seconds=found.get("train_seconds"))
     if (last.exists() or finished.exists()) and not (resume or force):
         raise TimidError(f"{out_dir}: a run is already there; pass --resume to continue it, "
                          "--force to train it again, or choose another --out")
@@ -188,24 +190,27 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
             "enable_progress_bar": progress,
             "enable_model_summary": False, "log_every_n_steps": 1, "num_sanity_val_steps": 0,
         } | module.trainer_arguments()))
+        seconds = 0.0
         if trained_as is not None:
             take_weights(module, Path(trained_as))
         if trained_as is not None or cls.variant_learning_type(variant) == "zero_shot":
             trainer.strategy.connect(module)
             trainer.save_checkpoint(last, weights_only=False)
         else:
+            start = time.perf_counter()
             trainer.fit(module, datamodule=datamodule, ckpt_path=last if last.exists() else None)
+            seconds = round(time.perf_counter() - start, 2)
     best = Path(checkpoints.best_model_path or last)
     final = out_dir / best.relative_to(run_dir)  # where it stays once a replacement is in place
     if trainer.is_global_zero:
         store_validation_alarm(best, data.val)
     if not trainer.is_global_zero or not test:
-        return TrainResult(out_dir, final)
+        return TrainResult(out_dir, final, train_seconds=seconds)
     metrics = evaluate_tests(load(best), data.tests)[0]
     atomic_write_json(run_dir / "metrics.json", {
         "checkpoint": str(final), "model": model, "variant": variant, "task": task,
-        "dataset": dataset, "seed": seed, "test": metrics})
-    return TrainResult(out_dir, final, metrics)
+        "dataset": dataset, "seed": seed, "test": metrics, "train_seconds": seconds})
+    return TrainResult(out_dir, final, metrics, train_seconds=seconds)
 
 
 def take_weights(module: MistakeModel, checkpoint: Path) -> None:

@@ -61,15 +61,14 @@ def grid(datasets: Iterable[str], models: Iterable[tuple[str, str]], tasks: Iter
 
 
 def train_cell(cell: Cell, run_dir: Path, profile: str, data_root, options: dict[str, Any],
-               trained_as: str | None = None) -> tuple[dict[str, dict[str, float]], Path]:
+               trained_as: str | None = None):
     """Train and test one cell (``trained_as``: with the weights of that checkpoint, no
-    training); returns its test metrics per domain and its checkpoint."""
+    training), or read back a run trained there before; its :class:`timid.engine.TrainResult`."""
     from timid.engine import train
 
-    result = train(cell.dataset, cell.task, model=cell.model, variant=cell.variant,
-                   profile=profile, out=run_dir, data_root=data_root, seed=cell.seed,
-                   resume=True, progress=False, trained_as=trained_as, **options)
-    return result.metrics, result.best_checkpoint
+    return train(cell.dataset, cell.task, model=cell.model, variant=cell.variant,
+                 profile=profile, out=run_dir, data_root=data_root, seed=cell.seed,
+                 resume=True, progress=False, trained_as=trained_as, **options)
 
 
 def twin_cell(cell: Cell, data_root: str | os.PathLike | None = None) -> Cell | None:
@@ -130,16 +129,17 @@ def run_cell(cell: Cell, runs: str | os.PathLike, profile: str,
     twin = twin_cell(cell, data_root)
     if twin is not None:
         trained = run_cell(twin, runs, profile, data_root, options)
-        metrics, checkpoint = train_cell(cell, run_dir, profile, data_root, options,
-                                         trained_as=trained["checkpoint"])
-        record = setup | {"test": metrics, "checkpoint": str(checkpoint),
+        result = train_cell(cell, run_dir, profile, data_root, options, trained["checkpoint"])
+        record = setup | {"test": result.metrics, "checkpoint": str(result.best_checkpoint),
                           "train_seconds": trained["train_seconds"],
                           "trained_as": str(twin.run_dir(runs))}
     else:
         start = time.perf_counter()
-        metrics, checkpoint = train_cell(cell, run_dir, profile, data_root, options)
-        record = setup | {"test": metrics, "checkpoint": str(checkpoint),
-                          "train_seconds": round(time.perf_counter() - start, 2)}
+        result = train_cell(cell, run_dir, profile, data_root, options)
+        seconds = result.train_seconds  # None: a run of older code, its time not recorded
+        record = setup | {"test": result.metrics, "checkpoint": str(result.best_checkpoint),
+                          "train_seconds": round(time.perf_counter() - start, 2)
+                          if seconds is None else seconds}
     atomic_write_json(record_file, record)
     return record
 
