@@ -165,9 +165,12 @@ def traced(tmp_path_factory):
 
 def test_executions_judged_apart_by_the_two_rules(traced):
     root, _ = traced
-    found = {e.id: s for e, s in mt.split_by_rules("synth", ("mutex", "ordering"), root)}
-    assert found == {"mutex-test-sim-01": {"mutex": True, "ordering": False},
-                     "mutex-test-sim-03": {"mutex": False, "ordering": True}}
+    found = {e.id: (s, labels) for e, s, labels in mt.split_by_rules("synth", ("mutex", "ordering"), root)}
+    assert {key: s for key, (s, _) in found.items()} == {
+        "mutex-test-sim-01": {"mutex": True, "ordering": False},
+        "mutex-test-sim-03": {"mutex": False, "ordering": True}}
+    for satisfied, labels in found.values():  # a rule the execution breaks has mistake frames
+        assert {t: not labels[t].any() for t in labels} == satisfied
 
 
 def test_the_video_is_scored_under_each_rule_with_labels_from_its_trace(traced):

@@ -262,9 +262,10 @@ class TwoRules:
 
 
 def split_by_rules(dataset: str, tasks: tuple[str, ...], root: str | os.PathLike | None = None,
-                   domain: str = "sim") -> list[tuple[Any, dict[str, bool]]]:
+                   domain: str = "sim") -> list[tuple[Any, dict[str, bool], dict[str, np.ndarray]]]:
     """Test episodes whose execution satisfies one of ``tasks`` and breaks another, with
-    whether it satisfies each (the LTLf evaluator on the episode's trace)."""
+    whether it satisfies each (the LTLf evaluator on the episode's trace) and each task's
+    frame labels."""
     from timid.io import read_json
     from timid.manifest import load_manifest
     from timid.specs import get_task
@@ -276,7 +277,8 @@ def split_by_rules(dataset: str, tasks: tuple[str, ...], root: str | os.PathLike
         trace = read_json(paths.trace_path(dataset, episode.id, root))["propositions"]
         satisfied = {t: get_task(t).satisfied(trace, episode.fps) for t in tasks}
         if len(set(satisfied.values())) > 1:
-            found.append((episode, satisfied))
+            labels = {t: get_task(t).frame_labels(trace, episode.fps) for t in tasks}
+            found.append((episode, satisfied, labels))
     return found
 
 
@@ -287,14 +289,10 @@ def two_rules(module, dataset: str, tasks: tuple[str, ...],
     tasks) under each task's prompts; ``None`` when no test execution is judged apart."""
     from timid.data import LoadedVideo
     from timid.features.cache import read_features
-    from timid.io import read_json
     from timid.metrics import segments_to_frames
-    from timid.specs import get_task
 
     candidates = []
-    for episode, satisfied in split_by_rules(dataset, tasks, root):
-        trace = read_json(paths.trace_path(dataset, episode.id, root))["propositions"]
-        labels = {t: get_task(t).frame_labels(trace, episode.fps) for t in tasks}
+    for episode, satisfied, labels in split_by_rules(dataset, tasks, root):
         broken = sum(int(labels[t].sum()) for t in tasks if not satisfied[t])
         candidates.append((-broken, episode.id, episode, satisfied, labels))
     if not candidates:
