@@ -67,3 +67,22 @@ def test_localisation_compares_scores_on_and_off_the_mistake_frames_of_mistake_v
     assert found["on mistake frames"] == pytest.approx((0.9 + 0.3) / 2)
     assert found["on other frames"] == pytest.approx((0.1 + 0.5) / 2)
     assert found["contrast"] == pytest.approx(0.3)
+
+
+def test_arm_block_runs_the_table_i_models_on_the_profiles_arm_dataset_and_lists_the_rest():
+    cells, not_measured = plans.arm("default")
+    assert {c.dataset for c in cells} == {"default-arm"} and {c.task for c in cells} == {"grasp"}
+    pairs = {(c.model, c.variant) for c in cells} | set(zip(not_measured["model"], not_measured["variant"]))
+    assert pairs == {("timid", "full"), ("lstm_ae", "default"), ("pel4vad", "default"),
+                     ("qwen2_5_vl", "zero_shot"), ("qwen2_5_vl", "finetuned")}
+    assert not {("timid", "full"), ("lstm_ae", "default")} & set(zip(not_measured["model"], not_measured["variant"]))
+    assert {c.seed for c in cells} == {0, 1, 2}
+    assert len(cells) == 3 * len({(c.model, c.variant) for c in cells})
+    assert {c.seed for c in plans.arm("tiny")[0]} == {0}
+
+
+def test_measurable_splits_pairs_by_the_models_own_reason(monkeypatch):
+    monkeypatch.setattr(plans, "unavailable", lambda model, profile: "no weights" if model == "b" else None)
+    kept, missing = plans.measurable([("a", "x"), ("b", "y"), ("a", "z")], "tiny")
+    assert kept == [("a", "x"), ("a", "z")]
+    assert missing.to_dict("records") == [{"model": "b", "variant": "y", "reason": "no weights"}]

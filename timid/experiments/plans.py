@@ -2,10 +2,11 @@
 
 Chapters 04 (sim-to-shifted, zero-shot) and 06 (baselines) share one grid: every
 registered model, trained on the simulated training split and tested on both
-test domains. Chapter 05 adds TIMID's ablation variants and the shuffled-time
-control. A model that cannot run here (no weights) is not in a grid; it comes
-back as a *not measured* row with its reason. Seeds: the profile's
-``experiments.seeds``.
+test domains. Chapter 06 adds the models of the paper's Table I on the simulated
+robot-arm dataset (:func:`arm`), our stand-in for its Bridge block. Chapter 05
+adds TIMID's ablation variants and the shuffled-time control. A model that cannot
+run here (no weights) is not in a grid; it comes back as a *not measured* row with
+its reason. Seeds: the profile's ``experiments.seeds``.
 """
 
 from __future__ import annotations
@@ -50,19 +51,45 @@ def main_variants(model: str, variants: tuple[str, ...]) -> tuple[str, ...]:
     return (MAIN_VARIANT[model],) if model in MAIN_VARIANT else variants
 
 
+def measurable(pairs, profile: str) -> tuple[list[tuple[str, str]], pd.DataFrame]:
+    """``(model, variant)`` pairs split into those this machine measures at ``profile`` and
+    the rows not measured (model, variant, reason)."""
+    kept, missing = [], []
+    for model, variant in pairs:
+        reason = unavailable(model, profile)
+        if reason:
+            missing.append({"model": model, "variant": variant, "reason": reason})
+        else:
+            kept.append((model, variant))
+    return kept, pd.DataFrame(missing, columns=["model", "variant", "reason"])
+
+
 def comparison(profile: str) -> tuple[list[Cell], pd.DataFrame]:
     """Chapters 04 and 06: the cells of every measurable model, and the rows not measured."""
     tasks = get_profile(profile).dataset.tasks
-    pairs, missing = [], []
-    for model, variants in registered().items():
-        reason = unavailable(model, profile)
-        for variant in main_variants(model, variants):
-            if reason:
-                missing.append({"model": model, "variant": variant, "reason": reason})
-            else:
-                pairs.append((model, variant))
-    not_measured = pd.DataFrame(missing, columns=["model", "variant", "reason"])
+    pairs, not_measured = measurable([(model, variant) for model, variants in registered().items()
+                                      for variant in main_variants(model, variants)], profile)
     return grid([profile], pairs, tasks, seeds(profile)), not_measured
+
+
+def arm_models() -> list[tuple[str, str]]:
+    """The arm block's rows: the models of the paper's Table I (its Bridge block), in
+    registry order."""
+    from timid.experiments.paper import MODELS, table_i
+
+    quoted = {MODELS[name] for name in table_i()["model"]}
+    return [(model, variant) for model, variants in registered().items() for variant in variants
+            if (model, variant) in quoted]
+
+
+def arm(profile: str) -> tuple[list[Cell], pd.DataFrame]:
+    """Chapter 06's third block: the Table I models on the profile's simulated robot-arm
+    dataset ``<profile>-arm`` (task ``grasp``, :mod:`timid.sim.arm`), and the rows not measured."""
+    from timid.sim.arm.config import dataset_name
+    from timid.sim.arm.jobs import TASK
+
+    pairs, not_measured = measurable(arm_models(), profile)
+    return grid([dataset_name(profile)], pairs, [TASK], seeds(profile)), not_measured
 
 
 def ablation_tasks(profile: str) -> tuple[str, ...]:
