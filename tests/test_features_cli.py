@@ -41,3 +41,21 @@ def test_missing_dataset_and_bad_weights_are_one_line_errors(tmp_path, capsys):
     assert main(["extract", "--profile", "tiny", "--dataset", "unit", "--data-root",
                  str(tmp_path), "--weights", str(tmp_path / "none.pth")]) == 2
     assert "weights file not found" in capsys.readouterr().err
+
+
+def test_extract_features_strict_names_the_unreadable_video_and_otherwise_writes_prompts(tmp_path):
+    import pytest
+
+    from timid.errors import TimidError
+    from timid.features.cache import extract_features
+    from timid.profiles import get_profile
+
+    config = get_profile("tiny").features
+    make_dataset(tmp_path, name="unit", episodes=1)
+    summary = extract_features("unit", config, root=tmp_path, progress=False)
+    assert not summary["failed"] and set(summary["prompts"]) == {"mutex"}  # the one task of its episode
+    assert summary["prompts"]["mutex"] == paths.prompt_feature_path("unit", "minilm", "mutex", tmp_path)
+    make_dataset(tmp_path, name="bad", episodes=1)
+    paths.video_path("bad", "ep000", "top", tmp_path).write_bytes(b"")
+    with pytest.raises(TimidError, match=r"bad: 1 video\(s\) could not be read: .*ep000.*empty file"):
+        extract_features("bad", config, root=tmp_path, strict=True, progress=False)

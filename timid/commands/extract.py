@@ -36,8 +36,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from timid.features.cache import extract_dataset, extract_prompts, summary_lines
-    from timid.manifest import load_manifest
+    from timid.features.cache import extract_features, summary_lines
     from timid.profiles import get_profile
 
     check_accelerator(args.accelerator)
@@ -49,13 +48,10 @@ def run(args) -> int:
         changes["weights"] = None  # the profile's weights belong to its own backbone
     config = dataclasses.replace(profile.features, **changes)
     dataset = args.dataset or profile.name
-    summary = extract_dataset(dataset, config, root=args.data_root, devices=args.devices,
-                              progress=not args.no_progress, overwrite=args.overwrite,
-                              accelerator=args.accelerator)
+    summary = extract_features(dataset, config, root=args.data_root, devices=args.devices,
+                               progress=not args.no_progress, overwrite=args.overwrite,
+                               accelerator=args.accelerator, prompt_weights=args.prompt_weights)
     print("\n".join(summary_lines(summary)))
-    tasks = sorted({ep.task for ep in load_manifest(dataset, args.data_root).episodes})
-    written = extract_prompts(dataset, config.prompt_encoder, tasks, root=args.data_root,
-                              weights=args.prompt_weights)
-    for task, path in written.items():
+    for task, path in summary["prompts"].items():
         print(f"prompts {task}: {path}")
     return 1 if summary["failed"] else 0

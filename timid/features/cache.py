@@ -201,6 +201,21 @@ def extract_prompts(dataset: str, encoder_name: str, tasks: Iterable[str], root=
     return written
 
 
+def extract_features(dataset: str, config: FeatureConfig, root=None, *, strict: bool = False,
+                     prompt_weights: str | None = None, **options: Any) -> dict[str, Any]:
+    """What ``timid extract`` does: the video features of ``dataset`` (:func:`extract_dataset`,
+    ``options`` go there) and the prompt features of its tasks (under the summary's
+    ``prompts``). With ``strict`` a video that could not be read is an error naming it."""
+    summary = extract_dataset(dataset, config, root=root, **options)
+    if strict and summary["failed"]:
+        raise TimidError(f"{dataset}: {len(summary['failed'])} video(s) could not be read: "
+                         + "; ".join(failure["error"] for failure in summary["failed"]))
+    tasks = sorted({ep.task for ep in load_manifest(dataset, root).episodes})
+    summary["prompts"] = extract_prompts(dataset, config.prompt_encoder, tasks, root=root,
+                                         weights=prompt_weights)
+    return summary
+
+
 def check_prompts(array: np.ndarray, source: str) -> np.ndarray:
     """A finite ``(2, D_text)`` float32 prompt pair; else a clear error."""
     array = np.asarray(array, dtype=np.float32)
