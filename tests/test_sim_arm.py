@@ -204,3 +204,33 @@ def test_grasp_trains_and_tests_on_the_arms_dataset_through_the_same_pipeline(bu
     assert metrics["task"] == "grasp" and metrics["dataset"] == NAME
     sim = metrics["test"]["sim"]
     assert sim["videos"] > 0 and sim["positive_segments"] > 0 and 0 <= sim["roc_auc"] <= 1
+
+
+def test_arm_moments_are_the_middle_of_the_grasp_and_of_the_mistake_or_the_carry():
+    from timid.viz.dataset import arm_moments
+
+    phases = ["approach"] * 3 + ["close"] * 4 + ["lift"] * 2 + ["carry"] * 6
+    due = [[]] * 9 + [["due"]] * 6
+    trace = {"phases": phases, "propositions": due}
+    assert arm_moments(trace, np.zeros(15, dtype=np.uint8)) == [5, 12]  # close 3-6, due 9-14
+    labels = np.zeros(15, dtype=np.uint8)
+    labels[12:15] = 1
+    assert arm_moments(trace, labels) == [5, 13]  # mistake frames 12-14
+
+
+def test_arm_frame_grid_shows_every_view_at_both_moments_with_label_and_contact_state(built):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from timid.viz.dataset import arm_frame_grid
+
+    root, manifest = built
+    picks = [next(ep for ep in manifest.episodes if ep.label == label) for label in (0, 1)]
+    fig = arm_frame_grid(manifest, picks, root=root)
+    titles = [ax.get_title() for ax in fig.axes if ax.images]
+    assert len(titles) == 2 * 2 * len(CONFIG.views)
+    normal, mistake = titles[:6], titles[6:]
+    assert all("(normal)" in t and "MISTAKE" not in t for t in normal)
+    assert any("held" in t for t in normal[3:])  # the clean carry holds the food
+    assert all("(mistake: " in t for t in mistake) and all("MISTAKE" in t for t in mistake[3:])
+    assert {t.split("), ")[1].split("\n")[0] for t in titles} == set(CONFIG.views)

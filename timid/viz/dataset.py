@@ -201,3 +201,42 @@ def probe_figure(table: pd.DataFrame, scores: dict[str, float], bound: float = 0
     axes[0][0].legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     return fig
+
+
+def _state(propositions: list[str]) -> str:
+    """A frame's contact state in words: its propositions, or ``no contact``."""
+    return " + ".join(propositions) if propositions else "no contact"
+
+
+def arm_moments(trace: dict, labels: np.ndarray) -> list[int]:
+    """Two frames of an arm episode: the middle of its ``close`` phase (the grasp) and the
+    middle of its mistake frames, or of its ``due`` frames (carry and lower) when it has none."""
+    phases = np.asarray(trace["phases"])
+    due = np.flatnonzero(["due" in frame for frame in trace["propositions"]])
+    later = np.flatnonzero(labels) if labels.any() else due
+    grasp = np.flatnonzero(phases == "close")
+    return [int(grasp[len(grasp) // 2]) if len(grasp) else 0,
+            int(later[len(later) // 2]) if len(later) else len(phases) - 1]
+
+
+def arm_frame_grid(manifest: Manifest, episodes: list[Episode], root=None):
+    """Arm episodes at the grasp and at the mistake (or the carry): one row per (episode,
+    moment), its views side by side, titled with the frame's label and contact state."""
+    columns = max(len(ep.views) for ep in episodes)
+    fig, axes = plt.subplots(2 * len(episodes), columns, squeeze=False,
+                             figsize=(2.6 * columns, 2.7 * 2 * len(episodes)))
+    for k, ep in enumerate(episodes):
+        trace = read_json(paths.trace_path(manifest.name, ep.id, root))
+        labels = np.load(paths.labels_path(manifest.name, ep.id, root))
+        videos = {view: read_video(paths.video_path(manifest.name, ep.id, view, root)) for view in ep.views}
+        kind = f"mistake: {trace['mistake']}" if ep.label else "normal"
+        for row, index in zip(axes[2 * k:2 * k + 2], arm_moments(trace, labels)):
+            for ax in row:
+                ax.axis("off")
+            for ax, view in zip(row, ep.views):
+                ax.imshow(videos[view][index])
+                ax.set_title(f"{ep.id} ({kind}), {view}\nframe {index}, {trace['phases'][index]}: "
+                             f"{'MISTAKE' if labels[index] else 'ok'}\n{_state(trace['propositions'][index])}",
+                             fontsize=7)
+    fig.tight_layout()
+    return fig
