@@ -79,3 +79,47 @@ def test_beside_puts_the_papers_number_and_ours_in_one_cell_and_says_why_ours_is
     assert rows.loc[("Bridge", "TIMID"), "note"] == "no such data here"
     real = beside(table_ii(), aggregate(table), domain="sim")
     assert list(real["our task"].unique()) == ["mutex", "ordering"]
+
+
+def test_beside_puts_our_arm_stand_in_in_the_bridge_rows_and_says_it_is_not_bridge():
+    from timid.experiments.paper import STAND_IN_NOTE, STAND_INS, beside
+    from timid.experiments.stats import aggregate
+
+    table = records_table([{"cell": {"dataset": d, "model": "timid", "variant": "full", "task": task, "seed": seed},
+                            "test": {"sim": {"AP": 0.5, "AR": 0.25, "F1": f1}}, "train_seconds": 1.0}
+                           for d, task, f1s in (("d-arm", "grasp", [0.3, 0.5]), ("d", "mutex", [0.6, 0.6]))
+                           for seed, f1 in enumerate(f1s)])
+    rows = beside(table_i(), aggregate(table), stand_ins=STAND_INS).set_index(["data", "model"])
+    assert rows.loc[("Bridge", "TIMID"), "our task"] == "grasp"
+    assert rows.loc[("Bridge", "TIMID"), "F1 paper / ours"] == "40.22 / 40.0 ± 14.1"
+    assert rows.loc[("Bridge", "TIMID"), "AR paper / ours"] == "33.77 / 25.0 ± 0.0"
+    assert rows.loc[("Bridge", "TIMID"), "note"] == STAND_IN_NOTE
+    assert rows.loc[("Bridge", "PEL4VAD"), "note"] == "not measured"  # a missing number says so
+    assert rows.loc[("mutex", "TIMID"), "note"] == ""
+
+
+def test_the_bridge_stand_in_is_the_arm_task():
+    from timid.experiments.paper import STAND_INS
+    from timid.sim.arm.jobs import TASK
+
+    assert STAND_INS == {"Bridge": TASK} and TASK == "grasp"
+
+
+def test_differences_name_bridge_and_our_arm_with_its_counts():
+    from types import SimpleNamespace
+
+    from timid.experiments.paper import differences
+
+    def episode(task, label, split):
+        return SimpleNamespace(task=task, domain="sim", label=label, split=split, views=("a", "b", "c"))
+
+    robots = SimpleNamespace(episodes=[episode("mutex", 0, "train")])
+    arm = SimpleNamespace(name="tiny-arm", episodes=[episode("grasp", 0, "train"), episode("grasp", 1, "train"),
+                                                     episode("grasp", 1, "test"), episode("grasp", 0, "test"),
+                                                     episode("grasp", 1, "test")])
+    text = differences("tiny", robots, arm)
+    bridge = next(line for line in text.splitlines() if "Bridge" in line)
+    assert "BridgeData V2" in bridge and "1000 episodes" in bridge and "by hand" in bridge
+    assert "`tiny-arm`" in bridge and "5 episodes (3 with a planted mistake; 3 test, 2 of them mistakes)" in bridge
+    assert "in 3 views" in bridge and "simulated contacts" in bridge
+    assert "not generated" in next(line for line in differences("tiny", robots).splitlines() if "Bridge" in line)

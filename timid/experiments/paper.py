@@ -80,21 +80,29 @@ def table_iii() -> pd.DataFrame:
     return pd.DataFrame(_TABLE_III, columns=["data", "model", "AP", "AR", "F1"])
 
 
+#: The paper's data -> our task that stands in for it (not the same data): Bridge's real
+#: BridgeData V2 videos -> the simulated robot arm's ``grasp`` (:mod:`timid.sim.arm`).
+STAND_INS = {"Bridge": "grasp"}
+STAND_IN_NOTE = "ours: the simulated PyBullet arm, a stand-in, not BridgeData V2"
+
+
 def beside(quoted: pd.DataFrame, summary: pd.DataFrame, domain: str = "sim",
-           reasons: dict[tuple[str, str], str] | None = None) -> pd.DataFrame:
+           reasons: dict[tuple[str, str], str] | None = None,
+           stand_ins: dict[str, str] | None = None) -> pd.DataFrame:
     """A quoted table next to ours: per metric ``"paper / ours"`` (percent, ours mean ± std).
 
-    A quoted row with a ``data`` column is matched to our task of that name; a
-    table without one (Table II) is matched to every task we ran. Where we have no
-    number, ours is ``-`` and the ``note`` says why: no such data here, or
-    ``reasons[(model, variant)]``, or not measured.
+    A quoted row with a ``data`` column is matched to our task of that name, or to the
+    task ``stand_ins`` names for it (its note then says so); a table without one
+    (Table II) is matched to every task we ran. Where we have no number, ours is ``-``
+    and the ``note`` says why: no such data here, or ``reasons[(model, variant)]``,
+    or not measured.
     """
-    reasons = reasons or {}
+    reasons, stand_ins = reasons or {}, stand_ins or {}
     tasks = list(dict.fromkeys(summary["task"]))
     out = []
     for row in quoted.to_dict("records"):
         model, variant = MODELS[row["model"]]
-        for task in [row["data"]] if "data" in row else tasks:
+        for task in [stand_ins.get(row["data"], row["data"])] if "data" in row else tasks:
             line = {"data": row.get("data", "real videos"),
                     "our task": task if task in tasks else "-",
                     "model": row["model"], "ours": f"{model}/{variant}"}
@@ -107,12 +115,33 @@ def beside(quoted: pd.DataFrame, summary: pd.DataFrame, domain: str = "sim",
                     note = reasons.get((model, variant), "not measured")
                 line[f"{metric} paper / ours"] = (f"{row[metric]:.2f} / "
                                                   f"{'-' if found is None else _text(found)}")
+            if row.get("data") in stand_ins and not note:
+                note = STAND_IN_NOTE
             out.append(line | {"note": note})
     return pd.DataFrame(out)
 
 
-def differences(profile: str, manifest) -> str:
-    """What differs between the paper's setup and this run, as a Markdown list with our counts."""
+def arm_difference(arm) -> str:
+    """The Bridge line of :func:`differences`: BridgeData V2 against our simulated arm
+    (``arm``: its manifest; ``None`` when it was not generated)."""
+    paper = ("- **Bridge → a simulated arm.** The paper: BridgeData V2, real videos of a robot "
+             "arm in kitchens, its first 1000 episodes labelled by hand on grabbing the food, "
+             "20 % test. ")
+    if arm is None:
+        return paper + "Ours: none (the arm dataset was not generated); the Bridge rows are the paper's only."
+    test = [ep for ep in arm.episodes if ep.split == "test"]
+    views = len(arm.episodes[0].views) if arm.episodes else 0
+    return paper + (
+        f"Ours: `{arm.name}`, a PyBullet Franka Panda picking a food cube into a bowl, "
+        f"{len(arm.episodes)} episodes ({sum(ep.label for ep in arm.episodes)} with a planted "
+        f"mistake; {len(test)} test, {sum(ep.label for ep in test)} of them mistakes) in {views} "
+        "views, frame labels from the simulated contacts (`due & !held`), not by hand. Our arm "
+        "numbers stand beside the paper's Bridge numbers; they measure other data.")
+
+
+def differences(profile: str, manifest, arm=None) -> str:
+    """What differs between the paper's setup and this run, as a Markdown list with our counts
+    (``arm``: the manifest of the profile's arm dataset, when there is one)."""
     from timid.profiles import get_profile
 
     chosen = get_profile(profile)
@@ -128,7 +157,7 @@ def differences(profile: str, manifest) -> str:
         f"videos. Ours: PyBullet, profile `{profile}`: {ours}.",
         "- **No real videos.** The paper's Table II is measured on real footage; our zero-shot test "
         "is the *shifted* rendered domain, a proxy that is not real video.",
-        "- **No Bridge.** BridgeData V2 is not available here; the Bridge rows are the paper's only.",
+        arm_difference(arm),
         f"- **Backbone.** The paper: I3D (1024-d, ten crops). Ours: `{chosen.features.backbone}`, "
         f"{chosen.features.crops} crop(s), {chosen.features.frames_per_segment} frames per "
         "segment.",
