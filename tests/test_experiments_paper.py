@@ -123,3 +123,17 @@ def test_differences_name_bridge_and_our_arm_with_its_counts():
     assert "`tiny-arm`" in bridge and "5 episodes (3 with a planted mistake; 3 test, 2 of them mistakes)" in bridge
     assert "in 3 views" in bridge and "simulated contacts" in bridge
     assert "not generated" in next(line for line in differences("tiny", robots).splitlines() if "Bridge" in line)
+
+
+def test_the_bridge_claim_is_decided_on_the_arm_only_when_it_is_given():
+    f1 = {(m, v, t): values for t in ("mutex", "ordering", "grasp")
+          for m, v, values in (("timid", "full", STRONG), ("pel4vad", "default", WEAK),
+                               ("lstm_ae", "default", WEAK if t != "grasp" else [0.6, 0.7, 0.5]))}
+    table = runs(f1)
+    bridge = "On Bridge TIMID beats PEL4VAD and the auto-encoder (ours: the simulated arm, a stand-in, not Bridge)"
+    assert bridge not in set(claims(table)["claim"])
+    row = claims(table, dataset="d", arm_dataset="d").set_index("claim").loc[bridge]
+    assert row["outcome"] == "not confirmed"  # the auto-encoder is within noise on the arm
+    assert row["paper"] == "Table I: Bridge F1 40.22 vs 13.33 / 8.67"
+    numbers = row["ours (F1 %, mean ± std over seeds)"]
+    assert "grasp: timid/full 61.0 ± 1.0 vs pel4vad/default 41.0 ± 1.0 [win]" in numbers

@@ -221,10 +221,12 @@ def _decide(comparisons: list[tuple[str, str]]) -> tuple[str, str]:
 
 def claims(table: pd.DataFrame, tasks: tuple[str, ...] = ("mutex", "ordering"),
            baselines: tuple[str, ...] = ("pel4vad", "lstm_ae"), baseline_variant: str = "default",
-           metric: str = "F1", dataset: str | None = None) -> pd.DataFrame:
-    """Each claim of the paper, decided on our tidy ``table`` (one ``dataset``) by the win rule."""
+           metric: str = "F1", dataset: str | None = None,
+           arm_dataset: str | None = None) -> pd.DataFrame:
+    """Each claim of the paper, decided on our tidy ``table`` (one ``dataset``) by the win rule.
+    With ``arm_dataset`` (our simulated arm) its Bridge claim is decided on that stand-in too."""
     if dataset is not None:
-        table = table[table["dataset"] == dataset]
+        table = table[table["dataset"].isin([dataset, arm_dataset])]
     summary = aggregate(pd.concat([table, domain_drop(table, metric)], ignore_index=True))
     timid = ("timid", "full")
     rows = []
@@ -248,6 +250,11 @@ def claims(table: pd.DataFrame, tasks: tuple[str, ...] = ("mutex", "ordering"),
                     "sim", metric),
            _compare(summary, ("timid", "semantic_only"), ("timid", "temporal_only"), "mutex",
                     "sim", metric)])
+    if arm_dataset is not None:
+        claim("On Bridge TIMID beats PEL4VAD and the auto-encoder (ours: the simulated arm, "
+              "a stand-in, not Bridge)", "Table I: Bridge F1 40.22 vs 13.33 / 8.67",
+              [_compare(summary, timid, (b, baseline_variant), STAND_INS["Bridge"], "sim", metric)
+               for b in baselines])
     claim("TIMID degrades least from simulation to the other domain (F1 drop)",
           "Table II: on real videos TIMID keeps the best F1 (26.76 vs at most 15.53)",
           [_compare(summary, timid, (b, baseline_variant), t, "drop", metric,
