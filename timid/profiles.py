@@ -142,14 +142,14 @@ PROFILES: dict[str, Profile] = {
         # because the lowest loss kept an untrained epoch 0 of one seed; the sweep was not rerun.
         train=TIMIDSettings(dropout=0.5),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
-        # add ~6 min to `make reproduce`. Measured on 70 episodes at 160 px beside other jobs
-        # (load 4-9 on the 2 cores), wall and CPU seconds: at 10 fps generation 266 s (3.8 s an
-        # episode, 456 CPU-s), extraction 49 s (66), the 9 trainings 193 s (301; TIMID 54 s,
-        # PEL4VAD 44 s, LSTM-AE 15 s each): 823 CPU-s, ~6.9 min on two free cores. At 8 fps
-        # generation takes 367 CPU-s (3.6 s an episode), extraction and training as much as at
-        # 10 fps (their cost is per video, not per frame), the probe 15: 757 CPU-s for 70.
-        # 60 episodes, ~650 CPU-s: ~5.4 min on free cores (~8.5 min at that load); 18 test
-        # episodes (9 a class) at the robot default's test_fraction. 64 would keep 20 (~5.7 min).
+        # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2
+        # cores), wall s (CPU s): 70 episodes at 10 fps: generation 266 (456), 3.8 s an episode,
+        # extraction 49 (66), the 9 trainings 193 (301; TIMID 54, PEL4VAD 44, LSTM-AE 15 each),
+        # ~6.9 min even on two free cores. 8 fps cuts generation by ~19 % (extraction and
+        # training cost per video, not per frame). These 60 episodes at 8 fps: generation 237
+        # (318), 3.9 s an episode, extraction 69 (76), trainings 197 (252; TIMID 60, PEL4VAD 42,
+        # LSTM-AE 17), probe 17 (13): 8.7 min at that load, 659 CPU-s, ~5.5-6 min on two free
+        # cores. 18 test episodes (9 a class) at the robot default's test_fraction.
         arm=ArmConfig(episodes=60, fps=8, test_fraction=0.3),
         # The release's batches of 128 videos give ~13 steps an epoch on UCF-Crime's 1610
         # training videos; on our ~120, batches of 16 keep ~8 (one batch of 128 would give 1).
