@@ -51,19 +51,22 @@ def _simulated_row(packed):
 
 @pytest.mark.slow
 def test_default_profile_has_no_order_free_shortcut():
-    """The default profile's executions of layout l0 (26 per task, simulated without rendering):
+    """The executions of layout l0 (26 per task, simulated without rendering) of the default profile
+    with every multi-robot task of the library (mutex and ordering first, as in the default dataset):
     order-free statistics must not tell a mistake from a normal execution (ROC-AUC <= 0.65)."""
     import multiprocessing
 
-    from timid.profiles import get_profile
+    from timid.profiles import get_profile, with_tasks
     from timid.sim.episodes import plan_jobs
 
-    config = get_profile("default").dataset
+    tasks = ("mutex", "ordering", "response", "deadline", "absence", "exclusive")
+    config = with_tasks(get_profile("default"), tasks).dataset
+    assert config.tasks[:2] == get_profile("default").dataset.tasks  # the same seeds as the default dataset
     jobs = [(job, config) for job in plan_jobs(config, 0) if job.domain == "sim" and job.layout == 0]
-    assert len(jobs) == 52
+    assert len(jobs) == 26 * len(tasks)
     with multiprocessing.get_context("spawn").Pool(2) as pool:
         table = pd.DataFrame(pool.map(_simulated_row, jobs))
-    assert table.groupby("task")["label"].mean().tolist() == [0.5, 0.5]
+    assert table.groupby("task")["label"].mean().tolist() == [0.5] * len(tasks)
     scores = probe_auc(table)
-    assert set(scores) == {"mutex", "ordering"}
+    assert set(scores) == set(tasks)
     assert all(score <= 0.65 for score in scores.values()), scores

@@ -17,7 +17,18 @@ from timid.profiles import get_profile, with_tasks
 from timid.sim import propositions as vocabulary
 from timid.sim.layouts import LAYOUTS, PROXIMITY_RADIUS
 from timid.sim.motion import propositions
-from timid.sim.plans import Content, Visit, can_show, shows_every_visit, watched_per_robot
+from timid.sim.plans import (
+    MAX_OVERSTAY,
+    Content,
+    Plan,
+    Visit,
+    can_show,
+    goto,
+    hold,
+    keeps_its_stays,
+    shows_every_visit,
+    watched_per_robot,
+)
 from timid.sim.probe import order_free_statistics, probe_auc, simulated_table
 from timid.specs import (
     DEADLINE,
@@ -244,6 +255,26 @@ def test_overlapping_visits_count_per_robot_only_where_the_task_watches_robots()
     assert can_show(content, frozenset({"lion2", "ball_r1"}))
     assert not can_show(_content(["lion", "lion", "ball"], ["decoy0"]), frozenset({"lion2"}))
     assert not can_show(content, frozenset({"ball_r0"}))
+
+
+def test_a_visit_held_up_at_a_shared_object_makes_the_execution_unusable():
+    """Robot 0 plans 3 s and then 2 s at the lion: each stretch there may last MAX_OVERSTAY more, no longer."""
+    content = _content(["lion", "lion"], ["ball"])
+    actions = ((hold(0.5), goto("lion"), hold(3.0), goto("decoy0"), hold(1.0), goto("lion"), hold(2.0), goto("home")),
+               (hold(0.5), goto("ball"), hold(3.0), goto("home")))
+    plan = Plan(content=content, actions=actions)
+    fps = 10
+
+    def trace(first: float, second: float) -> list[set[str]]:
+        at = vocabulary.frame([("lion", 0)])
+        return [set()] + [at] * round(first * fps) + [set()] * 5 + [at] * round(second * fps) + [set()]
+
+    watched = frozenset({"lion"})
+    assert keeps_its_stays(plan, trace(3.0 + MAX_OVERSTAY, 2.0 + MAX_OVERSTAY), fps, watched)
+    assert not keeps_its_stays(plan, trace(3.0 + MAX_OVERSTAY + 0.2, 2.0), fps, watched)
+    assert not keeps_its_stays(plan, trace(3.0, 2.0 + MAX_OVERSTAY + 0.2), fps, watched)
+    assert keeps_its_stays(plan, trace(3.0 + MAX_OVERSTAY + 0.2, 2.0), fps, frozenset())  # lion not watched per robot
+    assert not keeps_its_stays(plan, trace(3.0, 0.0), fps, watched)  # one stretch for two planned visits
 
 
 def test_order_free_statistics_count_robot_visits():

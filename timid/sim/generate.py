@@ -29,6 +29,7 @@ from timid.sim.layouts import depot_slots, get_layouts
 from timid.sim.plans import (
     can_show,
     classify,
+    keeps_its_stays,
     sample_content,
     sample_schedule,
     shows_every_visit,
@@ -119,11 +120,13 @@ def simulate(job: EpisodeJob, config: DatasetConfig):
     execution, and each takes the one of its class (the search runs once per
     pair and process: :func:`pair_executions`). An execution counts only
     when every robot finished its object visits within the episode, the trace
-    shows each visit apart (:func:`shows_every_visit`) and no robot moves in at
-    most :data:`MAX_IDLE_SHARE` of its frames, so that no class is more often cut
-    short or has its visits merged, and no video is mostly a still picture. A
-    content that cannot make every proposition of the task true (:func:`can_show`:
-    ``lion2`` needs lion visits of two robots) is drawn again without being run.
+    shows each visit apart (:func:`shows_every_visit`), no visit to an object
+    watched per robot is stretched by a crowd (:func:`keeps_its_stays`) and no
+    robot moves in at most :data:`MAX_IDLE_SHARE` of its frames, so that no
+    class is more often cut short, has its visits merged or stretched, and no
+    video is mostly a still picture. A content that cannot make every
+    proposition of the task true (:func:`can_show`: ``lion2`` needs lion visits
+    of two robots) is drawn again without being run.
     """
     found, tried = pair_executions(job.task, job.layout, job.seed, config)
     return (*found[job.label], tried)
@@ -152,6 +155,7 @@ def pair_executions(task_name: str, layout_index: int, seed: int, config: Datase
             poses, trace, complete = _execute(layout, navigator, plan, config.robots, config.fps, rng)
             tried += 1
             usable = (complete and shows_every_visit(content, trace, per_robot)
+                      and keeps_its_stays(plan, trace, config.fps, per_robot)
                       and motion.idle_frames(poses).mean() <= MAX_IDLE_SHARE)
             label = classify(task, trace, config.fps, objects) if usable else None
             if label is not None and label not in found:

@@ -20,7 +20,8 @@ only the timing (which visits overlap, which comes first) tells them apart.
 Nothing here depends on the task but two generic checks read its formulas'
 propositions: a content must be able to make them true (:func:`can_show`), and
 objects the task watches per robot count their visits per robot
-(:func:`shows_every_visit`).
+(:func:`shows_every_visit`) and must not have them stretched by a crowd
+(:func:`keeps_its_stays`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ START_DELAY = (0.0, 1.5)  # seconds before a robot's first trip
 BUSY_SHARE = (0.80, 0.95)  # share of the episode a robot's trips are planned to fill
 VISIT_EVERY = 45.0  # one more visit per object, on average, per this many seconds of episode
 MIN_MISTAKE_SECONDS = 1.5  # a mistake execution shows its mistake at least this long
+MAX_OVERSTAY = 2.5  # seconds near an object beyond a visit's planned stay (the way in and out, unhindered: ~1.6 s)
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,26 @@ def shows_every_visit(content: Content, trace: list[set[str]], per_robot: frozen
                 return False
         elif _stretches(label, trace) != sum(v.place == label for robot in content.visits for v in robot):
             return False
+    return True
+
+
+def keeps_its_stays(plan: Plan, trace: list[set[str]], fps: float, per_robot: frozenset[str]) -> bool:
+    """Is every visit to an object of ``per_robot`` near it at most :data:`MAX_OVERSTAY` longer than planned?
+
+    Only there may two robots share an object (elsewhere their visits would
+    merge, :func:`shows_every_visit`), and a robot standing at it can hold up
+    the other one's way in or out for seconds: without this check shared
+    visits, hence mistakes of a task like exclusive, would last longer.
+    """
+    for label in per_robot:
+        for r, actions in enumerate(plan.actions):
+            stays = [stay.seconds for move, stay in zip(actions, actions[1:])
+                     if move.kind == "goto" and move.place == label]
+            at = np.array([robot_at(label, r) in frame for frame in trace], dtype=int)
+            edges = np.diff(np.concatenate([[0], at, [0]]))
+            frames = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+            if len(frames) != len(stays) or any(n / fps > s + MAX_OVERSTAY for n, s in zip(frames, stays)):
+                return False
     return True
 
 
