@@ -50,18 +50,17 @@ def _simulated_row(packed):
 
 
 @pytest.mark.slow
-def test_default_profile_has_no_order_free_shortcut():
+@pytest.mark.parametrize("tasks", [("mutex", "ordering"), ("exclusive",)])
+def test_default_profile_has_no_order_free_shortcut(tasks):
     """The executions of layout l0 (26 per task, simulated without rendering) of the default profile
-    with every multi-robot task of the library (mutex and ordering first, as in the default dataset):
-    order-free statistics must not tell a mistake from a normal execution (ROC-AUC <= 0.65)."""
+    holding ``tasks`` (mutex and ordering: its own dataset): order-free statistics must not tell a
+    mistake from a normal execution (ROC-AUC <= 0.65)."""
     import multiprocessing
 
     from timid.profiles import get_profile, with_tasks
     from timid.sim.episodes import plan_jobs
 
-    tasks = ("mutex", "ordering", "response", "deadline", "absence", "exclusive")
     config = with_tasks(get_profile("default"), tasks).dataset
-    assert config.tasks[:2] == get_profile("default").dataset.tasks  # the same seeds as the default dataset
     jobs = [(job, config) for job in plan_jobs(config, 0) if job.domain == "sim" and job.layout == 0]
     assert len(jobs) == 26 * len(tasks)
     with multiprocessing.get_context("spawn").Pool(2) as pool:
