@@ -1,7 +1,10 @@
 """Summarise the last `mutmut run`: the score of each mutated module and its surviving mutants.
 
 Run by `make mutation` after `mutmut run`; reads mutmut's per-file results (``mutants/**/*.py.meta``).
-Exit code 1 when a module's score is below ``--min`` (default 85 %).
+A module's score is killed / checked, where a timeout and a mutant caught by the type checker
+count as killed (as in ``mutmut badge``) and a mutant not run yet (or whose run was interrupted)
+is not checked. Exit code 1 when a module's score is below ``--min`` (default 85 %) or some
+mutant is not checked yet, 2 when there are no results.
 """
 
 from __future__ import annotations
@@ -12,19 +15,70 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-# mutmut's exit codes of a mutant's test run (mutmut.stats.status_by_exit_code)
-STATUS = {0: "survived", 1: "killed", 3: "killed", 5: "no tests", 33: "no tests", 34: "skipped",
-          36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout", None: "not checked"}
+# mutmut 3.8.1's verdict of each exit code of a mutant's test run (mutmut.stats.status_by_exit_code;
+# any other code is "suspicious"); tests/test_mutation_report.py compares the two tables.
+STATUS = {
+    None: "not checked",
+    0: "survived",
+    1: "killed",
+    3: "killed",  # an internal error of pytest
+    2: "interrupted",  # mutmut: "check was interrupted by user"
+    5: "no tests",
+    33: "no tests",
+    34: "skipped",
+    35: "suspicious",
+    36: "timeout",
+    24: "timeout",  # SIGXCPU
+    -24: "timeout",
+    152: "timeout",
+    255: "timeout",
+    37: "caught by type check",
+    -11: "segfault",
+    -9: "segfault",
+}
+KILLED = ("killed", "timeout", "caught by type check")
+UNCHECKED = ("not checked", "interrupted")
 
 
-def module_results(mutants: Path) -> dict[str, Counter]:
-    """``{module path: Counter(status)}`` and the survivors, from every ``.meta`` file."""
+def status(code: int | None) -> str:
+    return STATUS.get(code, "suspicious")
+
+
+def module_results(mutants: Path) -> dict[str, dict[str, str]]:
+    """``{module path: {mutant name: status}}``, from every ``.meta`` file under ``mutants``."""
     results = {}
     for meta in sorted(mutants.rglob("*.py.meta")):
         codes = json.loads(meta.read_text())["exit_code_by_key"]
         module = str(meta.relative_to(mutants)).removesuffix(".meta")
-        results[module] = {key: STATUS.get(code, "suspicious") for key, code in codes.items()}
+        results[module] = {key: status(code) for key, code in codes.items()}
     return results
+
+
+def score(statuses: dict[str, str]) -> tuple[int, int]:
+    """``(killed, checked)`` of one module's mutants."""
+    counts = Counter(statuses.values())
+    checked = sum(n for s, n in counts.items() if s not in UNCHECKED)
+    return sum(counts[s] for s in KILLED), checked
+
+
+def report(results: dict[str, dict[str, str]], minimum: float) -> tuple[list[str], bool]:
+    """The report's lines and whether every module is complete and at least ``minimum`` %."""
+    lines, ok = [], True
+    for module, statuses in results.items():
+        counts = Counter(statuses.values())
+        killed, checked = score(statuses)
+        percent = 100.0 * killed / checked if checked else 0.0
+        unchecked = sum(counts[s] for s in UNCHECKED)
+        ok &= checked > 0 and percent >= minimum and not unchecked
+        others = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()) if s != "killed")
+        lines.append(f"{module}: {percent:.1f} % killed ({killed} of {checked} checked"
+                     + (f"; {others}" if others else "") + ")")
+        lines.extend(f"    {s}: {key}" for key, s in sorted(statuses.items())
+                     if s not in KILLED and s not in UNCHECKED)
+    killed, checked = map(sum, zip(*(score(s) for s in results.values())))
+    lines.append(f"all: {100.0 * killed / checked if checked else 0.0:.1f} % killed "
+                 f"({killed} of {checked} checked)")
+    return lines, ok
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -36,19 +90,9 @@ def main(argv: list[str] | None = None) -> int:
     if not results:
         print(f"{args.mutants}: no mutmut results; run `mutmut run` first", file=sys.stderr)
         return 2
-    low = False
-    for module, statuses in results.items():
-        counts = Counter(statuses.values())
-        checked = sum(counts.values()) - counts["not checked"]
-        # a timeout is a kill: the mutant made the tests hang (mutmut counts it apart)
-        score = 100.0 * (counts["killed"] + counts["timeout"]) / checked if checked else 0.0
-        low |= score < args.min
-        print(f"{module}: {score:.1f} % killed ({counts['killed'] + counts['timeout']} of {checked}; "
-              + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()) if s not in ("killed",)) + ")")
-        for key, status in sorted(statuses.items()):
-            if status not in ("killed", "timeout", "not checked"):
-                print(f"    {status}: {key}")
-    return 1 if low else 0
+    lines, ok = report(results, args.min)
+    print("\n".join(lines))
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
