@@ -31,9 +31,11 @@ benchmark: $(STAMP)
 	  $(BIN)/python -m timid.benchmarks && exit $$status
 
 ## Mutation testing of the core modules ([tool.mutmut] in pyproject.toml; slow, not in CI):
-## the score per module and every surviving mutant.
+## the score per module and every surviving mutant. One OpenMP thread: mutmut forks a child per
+## mutant from a process that has run torch, and a child forked with OpenMP's thread pool alive
+## waits forever on the pool's lock (the mutant then reads as a timeout, a false kill).
 mutation: $(STAMP)
-	nice -n 15 $(BIN)/mutmut run --max-children $${MUTATION_JOBS:-2}
+	OMP_NUM_THREADS=1 nice -n 15 $(BIN)/mutmut run --max-children $${MUTATION_JOBS:-2}
 	$(BIN)/python tests/mutation_report.py
 
 ## Rebuild the site from notebooks that were already executed.
