@@ -73,8 +73,9 @@ def report(results: dict[str, dict[str, str]], minimum: float) -> tuple[list[str
         others = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()) if s != "killed")
         lines.append(f"{module}: {percent:.1f} % killed ({killed} of {checked} checked"
                      + (f"; {others}" if others else "") + ")")
+        # timeouts are listed too: a hung child (not a failing test) also reads as one
         lines.extend(f"    {s}: {key}" for key, s in sorted(statuses.items())
-                     if s not in KILLED and s not in UNCHECKED)
+                     if s == "timeout" or (s not in KILLED and s not in UNCHECKED))
     killed, checked = map(sum, zip(*(score(s) for s in results.values())))
     lines.append(f"all: {100.0 * killed / checked if checked else 0.0:.1f} % killed "
                  f"({killed} of {checked} checked)")

@@ -39,10 +39,10 @@ def test_report_scores_each_module_and_lists_its_survivors(tmp_path, capsys):
     assert mutation_report.main(["--mutants", str(tmp_path), "--min", "60"]) == 1  # a.py incomplete
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "pkg/a.py: 75.0 % killed (3 of 4 checked; 1 interrupted, 1 survived, 1 timeout)"
-    assert out[1] == "    survived: pkg.a.x_f__mutmut_4"
-    assert out[2] == "pkg/b.py: 66.7 % killed (2 of 3 checked; 1 no tests)"
-    assert out[3] == "    no tests: pkg.b.x_g__mutmut_3"
-    assert out[4] == "all: 71.4 % killed (5 of 7 checked)"
+    assert out[1:3] == ["    timeout: pkg.a.x_f__mutmut_3", "    survived: pkg.a.x_f__mutmut_4"]
+    assert out[3] == "pkg/b.py: 66.7 % killed (2 of 3 checked; 1 no tests)"
+    assert out[4] == "    no tests: pkg.b.x_g__mutmut_3"
+    assert out[5] == "all: 71.4 % killed (5 of 7 checked)"
 
 
 def test_report_passes_only_complete_modules_at_the_minimum(tmp_path):
