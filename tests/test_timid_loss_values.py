@@ -9,7 +9,7 @@ import pytest
 import torch
 from pytorch_metric_learning.losses import ContrastiveLoss
 
-from timid.models.timid.loss import TIMIDLoss, mil_pool, topk_count
+from timid.models.timid.loss import TIMIDLoss, masked_mean, mil_pool, topk_count
 
 
 def spread(length, steps=100, seed=0):
@@ -85,3 +85,9 @@ def test_contrastive_margins_by_hand():
     # cross pairs (0,2), (0,3): max(0, 1 - 0) = 1; (1,2), (1,3): 1 - d
     pos, neg = d, (2 * 1 + 2 * (1 - d)) / 4
     assert same["contrastive"].item() == pytest.approx(pos + neg, rel=1e-4)
+
+
+def test_masked_mean_of_one_step_is_that_step_and_of_none_is_zero():
+    features = torch.tensor([[[2.0, -4.0], [9.0, 9.0]], [[7.0, 7.0], [7.0, 7.0]]])
+    got = masked_mean(features, torch.tensor([1, 0]))
+    assert got.tolist() == [[2.0, -4.0], [0.0, 0.0]]
