@@ -78,3 +78,27 @@ def test_fps_is_read_from_the_file_with_a_fallback(tmp_path):
     writer.release()
     assert video_fps(path, fallback=3) == pytest.approx(12.0)
     assert video_fps(tmp_path / "missing.mp4", fallback=3) == 3.0
+
+
+class _Capture:
+    """A stand-in for cv2.VideoCapture that reports a given fps, opened or not."""
+
+    def __init__(self, opened, fps):
+        self.opened, self.fps = opened, fps
+
+    def isOpened(self):
+        return self.opened
+
+    def get(self, prop):
+        assert prop == cv2.CAP_PROP_FPS
+        return self.fps
+
+    def release(self):
+        pass
+
+
+@pytest.mark.parametrize("opened,fps,want", [(True, 0.5, 0.5), (True, 25.0, 25.0), (True, -1.0, 3.0),
+                                             (True, 0.0, 3.0), (False, 25.0, 3.0)])
+def test_fps_falls_back_when_the_file_is_unopened_or_reports_no_positive_rate(monkeypatch, opened, fps, want):
+    monkeypatch.setattr(cv2, "VideoCapture", lambda path: _Capture(opened, fps))
+    assert video_fps(Path("any.mp4"), fallback=3) == want

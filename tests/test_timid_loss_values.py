@@ -91,3 +91,16 @@ def test_masked_mean_of_one_step_is_that_step_and_of_none_is_zero():
     features = torch.tensor([[[2.0, -4.0], [9.0, 9.0]], [[7.0, 7.0], [7.0, 7.0]]])
     got = masked_mean(features, torch.tensor([1, 0]))
     assert got.tolist() == [[2.0, -4.0], [0.0, 0.0]]
+
+
+def test_margins_are_passed_on_and_the_default_weight_is_one():
+    """The same four means as above with margins 0.1 and 0.8: a same-class pair costs d - 0.1, a
+    cross-class pair 0.8 - d; with the default weight the loss is BCE (log 2 for zero logits) + it."""
+    a, b = np.array([1.0, 0.0]), np.array([math.cos(0.5), math.sin(0.5)])
+    d = 2 * math.sin(0.25)
+    features = torch.tensor(np.stack([a, b, a, a])[:, None, :], dtype=torch.float32)
+    out = TIMIDLoss(pos_margin=0.1, neg_margin=0.8)(torch.zeros(4, 1), features,
+                                                      torch.ones(4, dtype=torch.long), torch.tensor([0, 0, 1, 1]))
+    want = (d - 0.1) + (2 * 0.8 + 2 * (0.8 - d)) / 4
+    assert out["contrastive"].item() == pytest.approx(want, rel=1e-4)
+    assert out["loss"].item() == pytest.approx(math.log(2) + want, rel=1e-4)
