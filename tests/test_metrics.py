@@ -11,7 +11,15 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from sklearn.metrics import average_precision_score, roc_auc_score
 
-from timid.metrics import PAPER_THRESHOLDS, VideoScores, auc_metrics, evaluate_scores, paper_metrics, segments_to_frames
+from timid.metrics import (
+    PAPER_THRESHOLDS,
+    VideoScores,
+    auc_metrics,
+    evaluate_scores,
+    paper_metrics,
+    segments_to_frames,
+    video_metrics,
+)
 
 PROBABILITIES = st.floats(0.0, 1.0, allow_nan=False)
 
@@ -185,3 +193,25 @@ def test_a_video_with_8_frame_segments():
     video = VideoScores("v", 1, np.array([0.2, 0.6]), frames, segment_length=8)
     assert video.segment_ground_truth().tolist() == [0, 1]
     assert video.frame_probabilities().tolist() == [0.2] * 8 + [0.6] * 11
+
+
+def test_video_bce_of_the_top_probability_clipped_away_from_0_and_1():
+    videos = [VideoScores("a", 1, np.array([0.2, 0.8])), VideoScores("b", 0, np.array([0.3, 0.1])),
+              VideoScores("c", 0, np.array([1.0])), VideoScores("d", 1, np.array([0.0, 0.0]))]
+    # c and d are certain and wrong: each costs -log(1e-7) instead of infinity
+    want = (-math.log(0.8) - math.log(0.7) - 2 * math.log(1e-7)) / 4
+    got = video_metrics(videos)
+    assert got["video_bce"] == pytest.approx(want, rel=1e-9)
+    # positives 0.8, 0.0 against negatives 0.3, 1.0: of the four pairs only (0.8, 0.3) is ordered right
+    assert got["video_roc_auc"] == pytest.approx(0.25)
+    with pytest.raises(ValueError, match="^no videos to evaluate$"):
+        video_metrics([])
+
+
+def test_auc_of_no_frames_is_nan():
+    got = auc_metrics(np.array([]), np.array([]))
+    assert math.isnan(got["pr_auc"]) and math.isnan(got["roc_auc"])
+
+
+def test_one_frame_segments_pad_with_the_last_probability():
+    assert segments_to_frames(np.array([0.1, 0.9]), 4, segment_length=1).tolist() == [0.1, 0.9, 0.9, 0.9]
