@@ -223,14 +223,14 @@ def test_a_new_task_parses_its_formulas_and_lists_its_propositions():
 
 
 def test_check_propositions_names_the_first_unknown_and_what_is_known():
-    known, derived = ["lion", "ball"], {"per robot": ["lion_r1", "ball_r1"]}
+    known, derived = ["lion", "ball"], {"per robot": ["lion_r1", "ball_r1"], "pairs": ["lion2"]}
     fine = Task("ok", "G !(lion & ball_r1)", "lion & ball_r1", "p", "m")
     assert check_propositions(fine, known, derived) is fine
     assert check_propositions(Task("plain", "G lion", "!lion", "p", "m"), known) is not None
     with pytest.raises(TimidError) as err:
         check_propositions(Task("t", "G !(zz & lion & aa)", "lion", "p", "m"), known, derived)
     assert str(err.value) == ("task t: formula 'G !(zz & lion & aa)' uses unknown proposition 'aa' "
-                              "(known: ball, lion); per robot: lion_r1, ball_r1")
+                              "(known: ball, lion); per robot: lion_r1, ball_r1; pairs: lion2")
     with pytest.raises(TimidError) as err:
         check_propositions(Task("u", "G lion", "lion & lion_r1", "p", "m"), known)
     assert str(err.value) == ("task u: mistake formula 'lion & lion_r1' uses unknown proposition "
