@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from timid.sim.propositions import form, possible, robot_at
+from timid.sim.propositions import form, possible, robot_at, run_lengths
 from timid.specs import Task
 
 OBJECT_STAY = (2.0, 6.0)  # seconds at an object per visit
@@ -135,9 +135,9 @@ def sample_schedule(content: Content, rng: np.random.Generator) -> Plan:
     return Plan(content=content, actions=tuple(actions))
 
 
-def _stretches(name: str, trace: list[set[str]]) -> int:
-    at = np.array([name in frame for frame in trace], dtype=int)
-    return int(at[0]) + int(np.sum(np.diff(at) == 1))
+def _stretches(name: str, trace: list[set[str]]) -> np.ndarray:
+    """Frame lengths of the stretches of ``trace`` where ``name`` holds."""
+    return run_lengths(name in frame for frame in trace)
 
 
 def shows_every_visit(content: Content, trace: list[set[str]], per_robot: frozenset[str] = frozenset()) -> bool:
@@ -152,10 +152,10 @@ def shows_every_visit(content: Content, trace: list[set[str]], per_robot: frozen
     """
     for label in {place for place, _ in content.roles}:
         if label in per_robot:
-            if any(_stretches(robot_at(label, r), trace) != sum(v.place == label for v in visits)
+            if any(len(_stretches(robot_at(label, r), trace)) != sum(v.place == label for v in visits)
                    for r, visits in enumerate(content.visits)):
                 return False
-        elif _stretches(label, trace) != sum(v.place == label for robot in content.visits for v in robot):
+        elif len(_stretches(label, trace)) != sum(v.place == label for robot in content.visits for v in robot):
             return False
     return True
 
@@ -172,9 +172,7 @@ def keeps_its_stays(plan: Plan, trace: list[set[str]], fps: float, per_robot: fr
         for r, actions in enumerate(plan.actions):
             stays = [stay.seconds for move, stay in zip(actions, actions[1:])
                      if move.kind == "goto" and move.place == label]
-            at = np.array([robot_at(label, r) in frame for frame in trace], dtype=int)
-            edges = np.diff(np.concatenate([[0], at, [0]]))
-            frames = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+            frames = _stretches(robot_at(label, r), trace)
             if len(frames) != len(stays) or any(n / fps > s + MAX_OVERSTAY for n, s in zip(frames, stays)):
                 return False
     return True

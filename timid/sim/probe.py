@@ -30,16 +30,10 @@ from timid import paths
 from timid.io import read_json
 from timid.sim.motion import idle_frames
 from timid.sim.objects import OBJECTS
-from timid.sim.propositions import robot_at
+from timid.sim.propositions import robot_at, run_lengths
 
 STATISTICS = tuple(f"{kind}_{label}" for label in OBJECTS for kind in ("share", "visits", "longest")) + (
     "idle_share", "path_length", "seconds")
-
-
-def _runs(mask: np.ndarray) -> np.ndarray:
-    """Lengths of the runs of True in a boolean array."""
-    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
-    return np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
 
 
 def robots_at(label: str, propositions, robots: int) -> np.ndarray:
@@ -58,7 +52,7 @@ def order_free_statistics(propositions, positions, fps: float) -> dict[str, floa
     stats = {}
     for label in OBJECTS:
         at = robots_at(label, propositions, positions.shape[1])
-        runs = np.concatenate([_runs(column) for column in at.T])
+        runs = np.concatenate([run_lengths(column) for column in at.T])
         stats[f"share_{label}"] = float(at.sum() / len(at))
         stats[f"visits_{label}"] = float(len(runs))
         stats[f"longest_{label}"] = float(runs.max() / fps) if len(runs) else 0.0

@@ -16,7 +16,15 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable
 
+import numpy as np
+
 _FORM = re.compile(r"(?P<object>[A-Za-z]+?)(?:_r(?P<robot>\d+)|(?P<crowd>2))?")
+
+
+def run_lengths(holds: Iterable[bool]) -> np.ndarray:
+    """Lengths of the runs of True in a boolean sequence (the frames a proposition holds, say)."""
+    edges = np.diff(np.concatenate([[0], np.asarray(list(holds), dtype=int), [0]]))
+    return np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
 
 
 def robot_at(label: str, robot: int) -> str:
