@@ -72,6 +72,10 @@ def ones(labels) -> list[int]:
     ("F[0.3s,1s] a", ["", "", "", "a", ""], 2, [0, 1, 1, 0, 0]),
     ("F[0,1.4s] a", ["", "", "", "a", ""], 2, [0, 1, 1, 1, 0]),  # 2.8 frames: 2
     ("F[1,1s] a", ["", "", "", "a", ""], 2, [0, 1, 1, 0, 0]),  # units may mix
+    # windows in seconds inside other operators, at 2 fps: G[0,0.5s] a is 0, 0, 1, 0, 0 here
+    ("F[0,1s] G[0,0.5s] a", ["", "", "a", "a", ""], 2, [1, 1, 1, 0, 0]),
+    ("F[0,0.5s] a & b", ["", "", "b", "ab", ""], 2, [0, 0, 1, 1, 0]),  # (F[0,1] a) & b
+    ("b & F[0,0.5s] a", ["", "", "b", "ab", ""], 2, [0, 0, 1, 1, 0]),
 ])
 def test_bounded_operators_on_hand_evaluated_traces(text, trace, fps, want):
     got = satisfaction(text, [set(frame) for frame in trace], fps)
@@ -130,7 +134,7 @@ def test_bounded_formulas_parse_and_print():
 
 @pytest.mark.parametrize("text,message", [
     ("F[0,2.5] a", "whole number of frames .* at position 1"),
-    ("F[5,2] a", r"empty window \[5,2\]"),
+    ("F[5,2] a", r"empty window \[5,2\]: the lower bound is above the upper one"),
     ("F[0;2] a", r"expected a window such as \[0,8\] .* at position 1"),
     ("F[0,2 a", "unexpected character '\\[' at position 1"),
     ("X[0,1] a", "expected a proposition, '\\(' or a unary operator at position 1, found '\\[0,1\\]'"),
@@ -144,6 +148,11 @@ def test_bad_windows_are_syntax_errors(text, message):
 def test_a_window_in_seconds_needs_the_fps():
     with pytest.raises(TimidError, match=r"a bound in seconds \(8s\) needs the trace's fps"):
         get_task("deadline").frame_labels([{"lion"}])
+
+
+def test_a_bounded_operator_other_than_f_or_g_is_named():
+    with pytest.raises(ValueError, match="unknown bounded operator 'X'"):
+        satisfaction(Bounded("X", Bound(0), Bound(1), parse("a")), [{"a"}])
 
 
 # -- hand-computed labels of the new tasks -----------------------------------------------------

@@ -141,7 +141,7 @@ def test_temporal_block_adds_the_positional_encoding():
     encoding[:, 0::2], encoding[:, 1::2] = np.sin(angle), np.cos(angle)
     captured = {}
     model.temporal.qkv.register_forward_hook(lambda m, args, out: captured.update(x=args[0]))
-    model.temporal(x, mask)
+    model.temporal(x, mask, causal=False)
     np.testing.assert_allclose(captured["x"][0].numpy(), encoding, atol=1e-6)
 
 
@@ -197,3 +197,104 @@ def test_release_temporal_only_head_is_a_causal_convolution():
     padded = np.concatenate([np.zeros((8, 10)), z[0].numpy()])
     expected = [np.sum(padded[t:t + 9].T * weight) + bias for t in range(12)]
     np.testing.assert_allclose(head(z)[0, :, 0].detach().numpy(), expected, rtol=1e-5, atol=1e-5)
+
+
+# -- devices, dtypes and degenerate inputs -------------------------------------------------------
+
+def run_everywhere(model, x, lengths, prompts):
+    """Offline, causal and streamed logits of ``model`` on one batch."""
+    stream = model.stream(prompts)
+    online = torch.stack([stream.push(x[:, t]) for t in range(x.shape[1])], dim=1)
+    return model(x, lengths, prompts).logits, model(x, lengths, prompts, causal=True).logits, online
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_every_tensor_the_network_makes_lives_on_its_inputs_device(variant):
+    # the meta device holds no data, so a tensor made on the CPU by default beside it is an error
+    model = make(variant).to("meta")
+    x, lengths, prompts = (torch.empty(2, 5, 12, device="meta"),
+                           torch.empty(2, dtype=torch.long, device="meta"), torch.empty(2, 6, device="meta"))
+    assert all(out.device.type == "meta" for out in run_everywhere(model, x, lengths, prompts))
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_the_network_runs_in_bfloat16_close_to_float32(variant):
+    torch.manual_seed(1)
+    x, lengths, prompts = torch.randn(2, 20, 12), torch.tensor([20, 20]), torch.randn(2, 6)
+    with torch.no_grad():
+        single = run_everywhere(make(variant), x, lengths, prompts)
+        half = run_everywhere(make(variant).to(torch.bfloat16), x.bfloat16(), lengths, prompts.bfloat16())
+    for want, got in zip(single, half):
+        assert got.dtype == torch.bfloat16
+        torch.testing.assert_close(got.float(), want, atol=0.15, rtol=0.05)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_a_video_without_steps_gets_zero_logits_and_leaves_the_batch_alone(variant):
+    model = make(variant)
+    torch.manual_seed(2)
+    x, prompts = torch.randn(2, 6, 12, requires_grad=True), torch.randn(2, 6)
+    for causal in (False, True):
+        both = model(x, torch.tensor([6, 0]), prompts, causal=causal)
+        alone = model(x[:1], torch.tensor([6]), prompts, causal=causal)
+        assert torch.all(both.logits[1] == 0) and torch.all(both.features[1] == 0)
+        torch.testing.assert_close(both.logits[:1], alone.logits)
+        (grad,) = torch.autograd.grad(both.logits.sum(), x)
+        assert torch.isfinite(grad).all() and torch.all(grad[1] == 0)
+
+
+def test_bad_lengths_are_named():
+    with pytest.raises(ValueError, match=r"lengths must be \(2,\), got \(3,\)"):
+        make()(torch.randn(2, 4, 12), torch.tensor([4, 4, 4]), torch.randn(2, 6))
+
+
+def test_a_step_with_every_channel_equal_normalises_to_zero_not_nan():
+    x = torch.full((1, 3, 4), 2.5)  # variance 0: the epsilon alone keeps the division finite
+    mask = torch.ones(1, 3, dtype=torch.bool)
+    for causal in (False, True):
+        assert torch.all(joint_layer_norm(x, mask, causal=causal) == 0)
+
+
+def test_causal_joint_norm_by_hand_on_one_channel():
+    # steps 1, 3, 8: the mean and variance of 1 / 1, 3 / 1, 3, 8 are 1, 0 / 2, 1 / 4, 26/3
+    got = joint_layer_norm(torch.tensor([[[1.0], [3.0], [8.0]]]), torch.ones(1, 3, dtype=torch.bool),
+                           causal=True)[0, :, 0]
+    want = [0.0, 1 / np.sqrt(1 + 1e-5), 4 / np.sqrt(26 / 3 + 1e-5)]
+    np.testing.assert_allclose(got.numpy(), want, rtol=1e-6)
+
+
+def test_the_stream_normalises_a_constant_step_to_zero_as_the_causal_mode_does():
+    # with the merge switched off, the block's input minus the positional encoding reaches the
+    # joint normalisation as it is: a video of (1 - PE) is 1 on every channel there
+    model = make("release")
+    with torch.no_grad():
+        model.temporal.merge.weight.zero_()
+        model.temporal.merge.bias.zero_()
+    x, prompts = (1 - sinusoidal_encoding(6, 12))[None], torch.randn(2, 6)
+    with torch.no_grad():
+        offline, causal, online = run_everywhere(model, x, torch.tensor([6]), prompts)
+    assert torch.isfinite(online).all()
+    torch.testing.assert_close(online, causal)
+    assert torch.allclose(causal, causal[0, :1], atol=1e-6)  # every step the same zero input
+
+
+def test_the_stream_grows_its_cache_past_its_first_capacity():
+    # 40 steps with 4-wide heads: the key/value buffers of 16 steps double twice
+    model = make("full", heads=2)
+    assert model.temporal.head_dim == 4
+    torch.manual_seed(4)
+    x, prompts = torch.randn(2, 40, 12), torch.randn(2, 6)
+    with torch.no_grad():
+        _, causal, online = run_everywhere(model, x, torch.tensor([40, 40]), prompts)
+    torch.testing.assert_close(online, causal, rtol=1e-4, atol=1e-5)
+
+
+def test_the_two_streams_start_equally_weighted_and_extra_dropout_is_a_switch():
+    model = make("full")
+    assert torch.sigmoid(model.temporal.alpha).item() == 0.5
+    for extra in (True, False):
+        model = make("full", extra_dropout=extra, dropout=0.3)
+        for block in (model.temporal, model.semantic):
+            assert isinstance(block.dropout, nn.Dropout if extra else nn.Identity)
+        if extra:
+            assert model.temporal.dropout.p == model.semantic.dropout.p == 0.3

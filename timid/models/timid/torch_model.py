@@ -146,15 +146,18 @@ class TemporalContext(nn.Module):
 
     def prior(self, steps: int, device, query: int | None = None) -> torch.Tensor:
         """``G_ij = exp(-|gamma (i-j)^2 + s beta|)``, shape ``(T, T)`` (``(1, T)``: the row of
-        the query step ``query``); ``s`` is ``prior_sign``; zeros when the prior is switched off."""
+        the query step ``query``); ``s`` is ``prior_sign``; zeros when the prior is switched off.
+        Computed in float32 (distances grow as ``T^2``), returned in the block's dtype."""
+        dtype = self.qkv.weight.dtype
         keys = torch.arange(steps, device=device, dtype=torch.float32)
         queries = keys if query is None else torch.tensor([float(query)], device=device)
         if not self.config.prior:
-            return torch.zeros(len(queries), steps, device=device)
+            return torch.zeros(len(queries), steps, device=device, dtype=dtype)
         distance = (queries[:, None] - keys[None, :]) ** 2
-        return torch.exp(-torch.abs(self.gamma * distance + self.config.prior_sign * self.beta))
+        return torch.exp(-torch.abs(self.gamma.float() * distance
+                                    + self.config.prior_sign * self.beta.float())).to(dtype)
 
-    def forward(self, x: torch.Tensor, mask: torch.Tensor, causal: bool = False) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, mask: torch.Tensor, causal: bool) -> torch.Tensor:
         steps = x.shape[1]
         x = x + sinusoidal_encoding(steps, x.shape[-1], x.device, x.dtype)
         q, k, v = self.split_heads(x)
@@ -251,14 +254,13 @@ class TIMID(nn.Module):
                 prompts: torch.Tensor, causal: bool = False) -> TIMIDOutput:
         """Logits and aligned features; ``causal``: each step from the past and present alone."""
         self._check(features, lengths, prompts)
-        batch, steps, _ = features.shape
-        mask = valid_mask(lengths, steps)
+        mask = valid_mask(lengths, features.shape[1])
         if self.temporal is None:
             z = self.linear_time(features)
         else:
             z = self.temporal(features, mask, causal=causal)
         if self.semantic is not None:
-            z = self.semantic(z, per_video(prompts, batch))
+            z = self.semantic(z, prompts)  # a shared pair broadcasts over the batch
         z = z * mask[..., None]
         logits = self.classifier(z).squeeze(-1) * mask
         return TIMIDOutput(logits, z)
@@ -276,11 +278,6 @@ class TIMID(nn.Module):
         if prompts.shape[-1] != text_dim or prompts.shape[-2] != 2:
             raise ValueError(f"prompts must be (2, {text_dim}) or (B, 2, {text_dim}), "
                              f"got {tuple(prompts.shape)}")
-
-
-def per_video(prompts: torch.Tensor, batch: int) -> torch.Tensor:
-    """The prompt pair ``(2, D_text)`` of every video, ``(B, 2, D_text)``."""
-    return prompts.expand(batch, -1, -1) if prompts.dim() == 2 else prompts
 
 
 class TIMIDStream:
@@ -304,7 +301,7 @@ class TIMIDStream:
             raise RuntimeError("TIMIDStream runs the network in eval mode only")
         z = net.linear_time(x) if net.temporal is None else self._temporal(x)
         if net.semantic is not None:
-            z = net.semantic(z[:, None], per_video(self.prompts, len(x)))[:, 0]
+            z = net.semantic(z[:, None], self.prompts)[:, 0]
         self.steps += 1
         if not isinstance(net.classifier, CausalConvHead):
             return net.classifier(z)[:, 0]
