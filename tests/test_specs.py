@@ -114,6 +114,9 @@ def test_the_formula_strategy_draws_every_operator_of_the_semantics():
     ("O b & H !c", ["a", "b", "ab", ""], [0, 1, 1, 1]),
     ("F (a & b)", ["a", "b", "ab", ""], [1, 1, 1, 0]),
     ("G !a", ["a", "b", "ab", ""], [0, 0, 0, 1]),
+    # the last frame: an a that no b follows fails U; a b alone keeps R
+    ("a U b", ["b", "a"], [1, 0]),
+    ("a R b", ["", "b"], [0, 1]),
 ])
 def test_operators_on_a_hand_evaluated_trace(text, trace, want):
     assert satisfaction(text, [set(frame) for frame in trace]).astype(int).tolist() == want
