@@ -117,6 +117,7 @@ def test_the_formula_strategy_draws_every_operator_of_the_semantics():
     # the last frame: an a that no b follows fails U; a b alone keeps R
     ("a U b", ["b", "a"], [1, 0]),
     ("a R b", ["", "b"], [0, 1]),
+    ("a S b", ["a", "ab", "a"], [0, 1, 1]),  # the first frame: no b yet, however long a held
 ])
 def test_operators_on_a_hand_evaluated_trace(text, trace, want):
     assert satisfaction(text, [set(frame) for frame in trace]).astype(int).tolist() == want
