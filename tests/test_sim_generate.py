@@ -1,5 +1,6 @@
 """`generate_dataset` and `timid generate`: layout on disk, determinism, resume, recipes, bad input."""
 
+import itertools
 import json
 import re
 import signal
@@ -340,3 +341,26 @@ def test_the_two_episodes_of_a_pair_share_one_search_and_take_one_class_each():
     assert task.satisfied(normal_trace) and not task.satisfied(mistake_trace)
     # the pool hands each worker the two adjacent jobs of a pair together
     assert gen.CHUNK == 2 and all(a.seed == b.seed for a, b in zip(*[iter(plan_jobs(config, 3))] * 2))
+
+
+def test_exclusive_pair_whose_first_contents_cannot_show_two_robots_at_the_lion_is_found():
+    """The default six-task profile's exclusive pair of seed 2336024904 in layout 1: 34 of its first
+    40 contents give lion visits to one robot only and are never run, and the 6 run give no normal
+    execution; counting only the contents run, the search goes on and finds both classes."""
+    found, _ = gen.pair_executions("exclusive", 1, 2336024904, get_profile("default").dataset)
+    (normal, _, normal_trace), (mistake, _, mistake_trace) = found[0], found[1]
+    task = get_task("exclusive")
+    assert normal.content == mistake.content
+    assert task.satisfied(normal_trace) and not task.satisfied(mistake_trace)
+
+
+@pytest.mark.parametrize("shows,run,drawn", [
+    ([False, True], gen.MAX_CONTENTS, 2 * gen.MAX_CONTENTS),  # only the contents run count
+    ([False], 0, gen.MAX_DRAWS),  # contents that can never show: drawn MAX_DRAWS times
+])
+def test_the_search_of_a_pair_gives_up_after_max_contents_run_or_max_draws(monkeypatch, shows, run, drawn):
+    cycle = itertools.cycle(shows)
+    monkeypatch.setattr(gen, "can_show", lambda content, names: next(cycle))
+    monkeypatch.setattr(gen, "_execute", lambda *args: (None, None, False))  # never complete
+    with pytest.raises(TimidError, match=rf"\({run} contents run of {drawn} drawn\)"):
+        gen.pair_executions.__wrapped__("exclusive", 1, 7, get_profile("default").dataset)

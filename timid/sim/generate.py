@@ -39,7 +39,8 @@ from timid.sim.record import CLEAN, SHIFTED_SENSOR, SHIFTED_VIEWS, Renderer, wri
 from timid.sim.world import SHIFTED_LOOK, SIM_LOOK, World
 from timid.specs import get_task
 
-MAX_CONTENTS = 40  # contents drawn for a pair before giving up
+MAX_CONTENTS = 40  # contents run (that can show the task) for a pair before giving up
+MAX_DRAWS = 1000  # contents drawn for a pair, run or not, before giving up (a draw costs ~0.2 ms)
 MAX_SCHEDULES = 40  # schedules drawn per content to find a normal and a mistake execution
 START_JITTER = 0.03  # metres around each depot slot
 MAX_IDLE_SHARE = 0.3  # the most of an execution's frames in which no robot moves
@@ -126,7 +127,9 @@ def simulate(job: EpisodeJob, config: DatasetConfig):
     class is more often cut short, has its visits merged or stretched, and no
     video is mostly a still picture. A content that cannot make every
     proposition of the task true (:func:`can_show`: ``lion2`` needs lion visits
-    of two robots) is drawn again without being run.
+    of two robots) is drawn again without being run and without counting
+    against :data:`MAX_CONTENTS`: for exclusive three in four contents give
+    only one robot lion visits.
     """
     found, tried = pair_executions(job.task, job.layout, job.seed, config)
     return (*found[job.label], tried)
@@ -142,13 +145,15 @@ def pair_executions(task_name: str, layout_index: int, seed: int, config: Datase
     decoys = [name for name in layout.places() if name.startswith("decoy")]
     low, high = 1 - config.length_jitter, 1 + config.length_jitter
     per_robot = watched_per_robot(task)
-    tried = 0
-    for attempt in range(MAX_CONTENTS):
-        rng = np.random.default_rng([seed, attempt])
+    tried = run = drawn = 0
+    while run < MAX_CONTENTS and drawn < MAX_DRAWS:
+        rng = np.random.default_rng([seed, drawn])
+        drawn += 1
         seconds = config.episode_seconds * rng.uniform(low, high)
         content = sample_content(objects, decoys, config.robots, seconds, trip_seconds(layout_index), rng)
         if not can_show(content, task.propositions):
             continue
+        run += 1
         found = {}
         for _ in range(MAX_SCHEDULES):
             plan = sample_schedule(content, rng)
@@ -163,8 +168,8 @@ def pair_executions(task_name: str, layout_index: int, seed: int, config: Datase
                 if len(found) == 2:
                     return found, tried
     raise TimidError(f"{task_name} pair of seed {seed} in layout {layout_index}: no plan content "
-                     f"gave both a normal and a mistake execution in {MAX_CONTENTS} tries; episodes "
-                     f"of {config.episode_seconds} s may be too short")
+                     f"gave both a normal and a mistake execution ({run} contents run of {drawn} drawn); "
+                     f"episodes of {config.episode_seconds} s may be too short")
 
 
 def render_views(job: EpisodeJob, config: DatasetConfig, poses: np.ndarray) -> dict[str, list[np.ndarray]]:
