@@ -272,7 +272,7 @@ def test_the_stream_normalises_a_constant_step_to_zero_as_the_causal_mode_does()
         model.temporal.merge.bias.zero_()
     x, prompts = (1 - sinusoidal_encoding(6, 12))[None], torch.randn(2, 6)
     with torch.no_grad():
-        offline, causal, online = run_everywhere(model, x, torch.tensor([6]), prompts)
+        _, causal, online = run_everywhere(model, x, torch.tensor([6]), prompts)
     assert torch.isfinite(online).all()
     torch.testing.assert_close(online, causal)
     assert torch.allclose(causal, causal[0, :1], atol=1e-6)  # every step the same zero input
