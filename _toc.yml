@@ -21,6 +21,7 @@ parts:
       - file: book/notebooks/06_baselines
       - file: book/notebooks/07_qualitative
       - file: book/notebooks/09_multitask
+      - file: book/notebooks/10_signal
   - caption: Results
     chapters:
       - file: book/notebooks/08_results

@@ -137,3 +137,35 @@ def test_the_bridge_claim_is_decided_on_the_arm_only_when_it_is_given():
     assert row["paper"] == "Table I: Bridge F1 40.22 vs 13.33 / 8.67"
     numbers = row["ours (F1 %, mean ± std over seeds)"]
     assert "grasp: timid/full 61.0 ± 1.0 vs pel4vad/default 41.0 ± 1.0 [win]" in numbers
+
+
+def test_with_the_runs_folder_each_comparison_is_a_paired_bootstrap_interval(tmp_path):
+    import numpy as np
+    from test_bootstrap import videos
+
+    from timid.engine import TEST_SCORES
+    from timid.experiments.grid import Cell
+    from timid.io import atomic_write_json
+
+    f1, skills = {}, {}
+    for task in ("mutex", "ordering"):
+        for config, skill in ((("timid", "full"), 0.9), (("pel4vad", "default"), 0.0),
+                              (("lstm_ae", "default"), 0.0)):
+            f1[(*config, task)] = STRONG if config[0] == "timid" else WEAK
+            skills[(*config, task)] = skill
+    # the auto-encoder on mutex scores exactly as TIMID does: the win rule on the table's
+    # numbers would call TIMID's win, the paired comparison of the same scores cannot
+    skills[("lstm_ae", "default", "mutex")] = 0.9
+    for (model, variant, task), skill in skills.items():
+        for seed in range(3):
+            scored = videos(np.random.default_rng(seed), 24, skill=skill)
+            atomic_write_json(Cell("d", model, variant, task, seed).run_dir(tmp_path) / TEST_SCORES,
+                              {"sim": scored})
+    row = claims(runs(f1), dataset="d", runs=tmp_path).iloc[0]
+    numbers = row["ours (F1 %, mean ± std over seeds, paired difference [95 % bootstrap interval])"]
+    assert row["outcome"] == "not confirmed"
+    assert "mutex: timid/full 61.0 ± 1.0 vs lstm_ae/default 41.0 ± 1.0, difference +0.0 " \
+           "[+0.0, +0.0] [within noise]" in numbers
+    assert numbers.count("[win]") == 3
+    with pytest.raises(ValueError, match="compares F1"):
+        claims(runs(f1), dataset="d", runs=tmp_path, metric="AP")

@@ -7,7 +7,7 @@ import pytest
 from test_features_support import write_video
 
 from timid.errors import TimidError
-from timid.features.backbones import BACKBONES, backbone_from_metadata, get_backbone
+from timid.features.backbones import backbone_classes, backbone_from_metadata, get_backbone
 from timid.features.segments import num_segments
 
 TINY = dict(input_size=64, frames_per_segment=2, batch_size=16)
@@ -23,8 +23,8 @@ def moving_video(tmp_path_factory):
     return write_video(tmp_path_factory.mktemp("v") / "moving.mp4", 40)
 
 
-def test_registry_names_the_three_backbones():
-    assert set(BACKBONES) == {"efficientnet_lite0", "videomae", "clip_vision"}
+def test_registry_names_the_four_backbones():
+    assert set(backbone_classes()) == {"efficientnet_lite0", "videomae", "clip_vision", "trace"}
     with pytest.raises(TimidError, match="unknown backbone"):
         get_backbone("resnet")
 

@@ -98,7 +98,7 @@ def test_every_page_renders_in_headless_chromium_with_figures_videos_and_math(ti
     assert sum(r["typeset"] for r in seen.values()) > 0, "no page has typeset math"
     figures = {p: sum(m["kind"] == "img" for m in r["media"]) for p, r in seen.items()}
     for page in ("intro", "01_dataset", "03_train_mutex", "04_sim2real", "05_ablations",
-                 "06_baselines", "07_qualitative", "09_multitask"):
+                 "06_baselines", "07_qualitative", "09_multitask", "10_signal"):
         assert figures[f"book/notebooks/{page}"] > 0, f"{page} shows no figure"
     animated = [m for m in seen["book/notebooks/07_qualitative"]["media"] if m.get("animated")]
     assert animated and all(m["ok"] for m in animated), "chapter 07 plays no animation"

@@ -43,6 +43,7 @@ NOTEBOOKS: tuple[tuple[str, tuple[dict[str, Any], ...]], ...] = (
     ("06_baselines", ({},)),
     ("07_qualitative", ({},)),
     ("09_multitask", ({},)),
+    ("10_signal", ({},)),
     ("08_results", ({},)),
     # The site's first pages run last: they show an execution scored by TIMID.
     ("00_walkthrough", ({},)),

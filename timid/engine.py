@@ -51,6 +51,8 @@ from timid.profiles import get_profile
 from timid.quiet import quiet_lightning
 from timid.release import TEST_DOMAINS
 
+TEST_SCORES = "test_scores.json"  # beside metrics.json: every test video's segment scores
+
 
 @dataclass
 class TrainResult:
@@ -206,7 +208,8 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
         store_validation_alarm(best, data.val)
     if not trainer.is_global_zero or not test:
         return TrainResult(out_dir, final, train_seconds=seconds)
-    metrics = evaluate_tests(load(best), data.tests)[0]
+    metrics, scored = evaluate_tests(load(best), data.tests)
+    save_test_scores(run_dir / TEST_SCORES, scored)
     atomic_write_json(run_dir / "metrics.json", {
         "checkpoint": str(final), "model": model, "variant": variant, "task": task,
         "dataset": dataset, "seed": seed, "test": metrics, "train_seconds": seconds})
@@ -290,6 +293,16 @@ def prompt_tasks(module: MistakeModel) -> tuple[str, ...]:
     """The tasks a checkpoint has prompts for: those its task key ``all`` stands for
     (empty for a one-task model)."""
     return tuple(getattr(module, "prompt_tasks", ()))
+
+
+def save_test_scores(path: Path, scored: dict[str, list[VideoScores]]) -> None:
+    """Each test video's segment probabilities and segment truth, per test set: what a paired
+    comparison of two runs on the same videos reads (:mod:`timid.experiments.bootstrap`)."""
+    atomic_write_json(path, {name: [{"key": video.key,
+                                     "probabilities": [float(p) for p in video.probabilities],
+                                     "truth": video.segment_ground_truth().tolist()}
+                                    for video in videos]
+                             for name, videos in scored.items()})
 
 
 def score_items(module: MistakeModel, items: list) -> tuple[list[VideoScores], float]:

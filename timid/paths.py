@@ -31,6 +31,11 @@ def video_key(episode: str, view: str) -> str:
     return f"{episode}__{view}"
 
 
+def episode_of(key: str) -> str:
+    """The episode of a video key (:func:`video_key`); a key of no view is its own episode."""
+    return key.rsplit("__", 1)[0]
+
+
 def dataset_dir(dataset: str, root: str | os.PathLike | None = None) -> Path:
     return data_root(root) / dataset
 

@@ -5,10 +5,14 @@ Videos of Robot Executions" (AP, AR and F1 in percent; Table I's inference time
 of the whole test set in minutes on an RTX 5090). Each row names the model of
 this project it corresponds to (``None`` where nothing here corresponds).
 :func:`claims` decides each claim of the paper on a tidy table of our runs
-(:mod:`timid.experiments.grid`) with the win rule of :mod:`timid.experiments.stats`.
+(:mod:`timid.experiments.grid`): by the paired bootstrap of :mod:`timid.experiments.bootstrap`
+over the runs' test executions and seeds when their folder is given, else by the win rule of
+:mod:`timid.experiments.stats`.
 """
 
 from __future__ import annotations
+
+import os
 
 import pandas as pd
 
@@ -198,14 +202,48 @@ def _text(row) -> str:
     return mean_std(row["mean"], row["std"], int(row["n"]), 100.0)
 
 
-def _compare(summary, a, b, task, domain, metric, higher_is_better=True):
-    """One comparison: (verdict, the numbers that decide it)."""
+def paired_f1(table: pd.DataFrame, runs: str | os.PathLike):
+    """A comparison of two configurations' F1 by the paired bootstrap over the test
+    executions and seeds of their runs under ``runs`` (the seeds both have in ``table``):
+    ``compare(dataset, a, b, task, domain, higher_is_better)`` gives its result
+    (:func:`timid.experiments.bootstrap.paired_difference`); the domain ``drop`` compares
+    simulated minus shifted F1."""
+    from timid.experiments.bootstrap import load_counts, paired_difference
+    from timid.experiments.grid import Cell
+
+    def seeds(dataset, config, task):
+        rows = table[(table["dataset"] == dataset) & (table["model"] == config[0])
+                     & (table["variant"] == config[1]) & (table["task"] == task)]
+        return set(rows["seed"])
+
+    def compare(dataset, a, b, task, domain, higher_is_better):
+        shared = sorted(seeds(dataset, a, task) & seeds(dataset, b, task))
+
+        def counts(config, test_set):
+            return load_counts([Cell(dataset, *config, task, s).run_dir(runs) for s in shared],
+                               test_set)
+
+        sets = [("sim", 1.0), ("shifted", -1.0)] if domain == "drop" else [(domain, 1.0)]
+        return paired_difference([(counts(a, name), counts(b, name), weight)
+                                  for name, weight in sets], higher_is_better)
+
+    return compare
+
+
+def _compare(summary, a, b, task, domain, metric, higher_is_better=True, paired=None,
+             dataset=None):
+    """One comparison: (verdict, the numbers that decide it); by ``paired`` (:func:`paired_f1`
+    on ``dataset``) when given, else by the win rule."""
     ra, rb = _row(summary, *a, task, domain, metric), _row(summary, *b, task, domain, metric)
     if ra is None or rb is None:
         missing = "/".join(a if ra is None else b)
         return "not measured", f"{task}: {missing} not measured"
-    return (verdict(ra, rb, higher_is_better),
-            f"{task}: {'/'.join(a)} {_text(ra)} vs {'/'.join(b)} {_text(rb)}")
+    numbers = f"{task}: {'/'.join(a)} {_text(ra)} vs {'/'.join(b)} {_text(rb)}"
+    if paired is None:
+        return verdict(ra, rb, higher_is_better), numbers
+    found = paired(dataset, a, b, task, domain, higher_is_better)
+    return found["verdict"], (f"{numbers}, difference {100 * found['difference']:+.1f} "
+                              f"[{100 * found['low']:+.1f}, {100 * found['high']:+.1f}]")
 
 
 def _decide(comparisons: list[tuple[str, str]]) -> tuple[str, str]:
@@ -222,42 +260,48 @@ def _decide(comparisons: list[tuple[str, str]]) -> tuple[str, str]:
 def claims(table: pd.DataFrame, tasks: tuple[str, ...] = ("mutex", "ordering"),
            baselines: tuple[str, ...] = ("pel4vad", "lstm_ae"), baseline_variant: str = "default",
            metric: str = "F1", dataset: str | None = None,
-           arm_dataset: str | None = None) -> pd.DataFrame:
-    """Each claim of the paper, decided on our tidy ``table`` (one ``dataset``) by the win rule.
-    With ``arm_dataset`` (our simulated arm) its Bridge claim is decided on that stand-in too."""
+           arm_dataset: str | None = None, runs: str | os.PathLike | None = None) -> pd.DataFrame:
+    """Each claim of the paper, decided on our tidy ``table`` (one ``dataset``): with ``runs``
+    (the cells' folder) by the paired bootstrap of F1 (:func:`paired_f1`; ``metric`` must be
+    F1), else by the win rule. With ``arm_dataset`` (our simulated arm) its Bridge claim is
+    decided on that stand-in too."""
     if dataset is not None:
         table = table[table["dataset"].isin([dataset, arm_dataset])]
+    if runs is not None and metric != "F1":
+        raise ValueError(f"the paired bootstrap compares F1, not {metric}")
     summary = aggregate(pd.concat([table, domain_drop(table, metric)], ignore_index=True))
+    paired = None if runs is None else paired_f1(table, runs)
     timid = ("timid", "full")
     rows = []
+    what = ("F1 %, mean ± std over seeds" + (", paired difference [95 % bootstrap interval]"
+                                             if paired else ""))
 
     def claim(text, paper, comparisons):
         outcome, numbers = _decide(comparisons)
-        rows.append({"claim": text, "paper": paper, "ours (F1 %, mean ± std over seeds)": numbers,
+        rows.append({"claim": text, "paper": paper, f"ours ({what})": numbers,
                      "outcome": outcome})
+
+    def compare(a, b, task, domain="sim", higher_is_better=True):
+        on = arm_dataset if task == STAND_INS.get("Bridge") else dataset
+        return _compare(summary, a, b, task, domain, metric, higher_is_better, paired, on)
 
     claim("TIMID beats PEL4VAD and the auto-encoder on both tasks",
           "Table I: F1 49.1 vs 45.53 / 16.89 (mutex), 41.98 vs 18.92 / 7.06 (ordering)",
-          [_compare(summary, timid, (b, baseline_variant), t, "sim", metric)
-           for t in tasks for b in baselines])
+          [compare(timid, (b, baseline_variant), t) for t in tasks for b in baselines])
     claim("The full model has the best F1 of the ablation",
           "Table III: 49.1 vs 35.65 / 33.65 (mutex), 41.98 vs 27.45 / 38.93 (ordering)",
-          [_compare(summary, timid, ("timid", v), t, "sim", metric)
-           for t in tasks for v in ("semantic_only", "temporal_only")])
+          [compare(timid, ("timid", v), t) for t in tasks for v in ("semantic_only", "temporal_only")])
     claim("Temporal-only beats semantic-only on ordering, semantic-only beats temporal-only "
           "on mutex", "Table III: ordering 38.93 vs 27.45; mutex 35.65 vs 33.65",
-          [_compare(summary, ("timid", "temporal_only"), ("timid", "semantic_only"), "ordering",
-                    "sim", metric),
-           _compare(summary, ("timid", "semantic_only"), ("timid", "temporal_only"), "mutex",
-                    "sim", metric)])
+          [compare(("timid", "temporal_only"), ("timid", "semantic_only"), "ordering"),
+           compare(("timid", "semantic_only"), ("timid", "temporal_only"), "mutex")])
     if arm_dataset is not None:
         claim("On Bridge TIMID beats PEL4VAD and the auto-encoder (ours: the simulated arm, "
               "a stand-in, not Bridge)", "Table I: Bridge F1 40.22 vs 13.33 / 8.67",
-              [_compare(summary, timid, (b, baseline_variant), STAND_INS["Bridge"], "sim", metric)
-               for b in baselines])
+              [compare(timid, (b, baseline_variant), STAND_INS["Bridge"]) for b in baselines])
     claim("TIMID degrades least from simulation to the other domain (F1 drop)",
           "Table II: on real videos TIMID keeps the best F1 (26.76 vs at most 15.53)",
-          [_compare(summary, timid, (b, baseline_variant), t, "drop", metric,
-                    higher_is_better=False) for t in tasks for b in baselines])
+          [compare(timid, (b, baseline_variant), t, "drop", higher_is_better=False)
+           for t in tasks for b in baselines])
     return pd.DataFrame(rows)
 

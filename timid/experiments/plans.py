@@ -82,6 +82,16 @@ def arm_models() -> list[tuple[str, str]]:
             if (model, variant) in quoted]
 
 
+def ladder(profile: str) -> list[Cell]:
+    """Chapter 10's model rungs: the comparison's cells of every model that reads features
+    (the same cells on the profile's backbone and, with another ``backbone`` option, on
+    the trace backbone)."""
+    from timid.models import get_model
+
+    cells, _ = comparison(profile)
+    return [cell for cell in cells if get_model(cell.model).inputs == "features"]
+
+
 def arm(profile: str) -> tuple[list[Cell], pd.DataFrame]:
     """Chapter 06's third block: the Table I models on the profile's simulated robot-arm
     dataset ``<profile>-arm`` (task ``grasp``, :mod:`timid.sim.arm`), and the rows not measured."""

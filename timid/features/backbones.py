@@ -98,6 +98,10 @@ class VideoBackbone(ABC):
         return SegmentReader(path, self.frames_per_segment, SEGMENT_LENGTH,
                              size=decode_size(self.input_size, self.crops))
 
+    def job_reader(self, job: dict[str, Any]) -> SegmentReader:
+        """What an extraction job of the cache reads: its video's segments."""
+        return self.segment_reader(job["video"])
+
     def extract_video(self, path: str | os.PathLike) -> np.ndarray:
         """Features of one video: ``(T, D)`` float32, or ``(C, T, D)`` with C > 1 crops."""
         return self.extract_video_from(self.segment_reader(path))
@@ -352,20 +356,24 @@ def _processor_stats(folder: Path, mean, std) -> tuple[tuple, tuple]:
     return tuple(float(v) for v in mean), tuple(float(v) for v in std)
 
 
-BACKBONES: dict[str, type[VideoBackbone]] = {
-    cls.name: cls for cls in (EfficientNetLite0Backbone, VideoMAEBackbone, CLIPVisionBackbone)
-}
+def backbone_classes() -> dict[str, type[VideoBackbone]]:
+    """Every backbone by name; read when asked, since the trace backbone's module imports this one."""
+    from timid.features.trace import TraceBackbone
+
+    return {cls.name: cls for cls in (EfficientNetLite0Backbone, VideoMAEBackbone,
+                                      CLIPVisionBackbone, TraceBackbone)}
 
 
 def get_backbone(name: str, weights: str | None = None, *, input_size: int = 224,
                  frames_per_segment: int = 4, crops: int = 1, batch_size: int = 64,
                  device: str = "cpu", precision: str = "fp32") -> VideoBackbone:
     """The backbone called ``name`` with its weights loaded (a path or, for transformers, an id)."""
+    classes = backbone_classes()
     try:
-        cls = BACKBONES[name]
+        cls = classes[name]
     except KeyError:
         raise TimidError(f"unknown backbone {name!r} "
-                         f"(choose from: {', '.join(BACKBONES)})") from None
+                         f"(choose from: {', '.join(classes)})") from None
     return cls(weights, input_size=input_size, frames_per_segment=frames_per_segment,
                crops=crops, batch_size=batch_size, device=device, precision=precision)
 

@@ -87,6 +87,7 @@ def _plan(manifest: Manifest, request: dict[str, Any], root, overwrite: bool):
                 repairs.append(str(problem))
             jobs.append({"key": key, "dataset": manifest.name, "episode": episode.id,
                          "view": view, "video": str(video), "out": str(out),
+                         "trace": str(paths.trace_path(manifest.name, episode.id, root)),
                          "fps": episode.fps, "n_frames": episode.n_frames,
                          "video_sha256": digest})
     return jobs, skipped, repairs
@@ -97,7 +98,7 @@ def extract_video_job(backbone: VideoBackbone, job: dict[str, Any]) -> dict[str,
     start = time.perf_counter()
     record = {"video": job["key"], "path": job["video"]}
     try:
-        reader = backbone.segment_reader(job["video"])
+        reader = backbone.job_reader(job)
         features = backbone.extract_video_from(reader)
         if reader.n_frames != job["n_frames"]:
             raise VideoError(f"{job['video']}: decoded {reader.n_frames} frames, the manifest "

@@ -1,0 +1,156 @@
+"""The signal ladder: the trace backbone (perfect perception) and the probes of the rungs."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+from test_features_support import make_dataset
+
+from timid import paths
+from timid.errors import TimidError
+from timid.experiments import signal
+from timid.features.cache import extract_dataset, read_features
+from timid.features.trace import DIM, NOISE, PROPOSITIONS, TraceBackbone, proposition_shares
+from timid.io import atomic_write_json
+from timid.manifest import load_manifest, save_manifest
+from timid.profiles import FeatureConfig
+
+TRACE = FeatureConfig(backbone="trace", input_size=64, frames_per_segment=2)
+
+
+def write_traces(root, manifest, pattern) -> None:
+    """Trace files whose frame ``i`` of episode ``k`` holds ``pattern(k, i)``."""
+    for k, episode in enumerate(manifest.episodes):
+        frames = [sorted(pattern(k, i)) for i in range(episode.n_frames)]
+        atomic_write_json(paths.trace_path(manifest.name, episode.id, root),
+                          {"episode": episode.id, "propositions": frames})
+
+
+def lion_then_ball(k, i):
+    """Episode k: the lion in frames [0, 16), the ball from 8 on, two robots at the ball in
+    odd episodes' last 16 frames."""
+    held = ({"lion"} if i < 16 else set()) | ({"ball"} if i >= 8 else set())
+    return held | ({"ball2"} if k % 2 and i >= 24 else set())
+
+
+def test_shares_per_segment_by_hand():
+    frames = [["lion"], ["ball", "lion"], [], ["ball"], ["ball", "ball2"], ["lion"]]
+    shares = proposition_shares(frames, length=2)
+    # segments [0, 2), [2, 4), [4, 6); columns lion, ball, lion&ball, lion2, ball2
+    assert PROPOSITIONS == ("lion", "ball", "lion&ball", "lion2", "ball2")
+    np.testing.assert_array_equal(shares, [[1, .5, .5, 0, 0], [0, .5, 0, 0, 0], [.5, .5, 0, 0, .5]])
+    # a last partial segment of at least half a window is kept, a shorter one dropped
+    assert proposition_shares(frames[:5], length=2).shape == (3, 5)
+    assert proposition_shares(frames[:5], length=4).shape == (1, 5)
+
+
+def test_trace_backbone_embeds_the_shares_of_each_video(tmp_path):
+    manifest = make_dataset(tmp_path, episodes=2, n_frames=40)
+    write_traces(tmp_path, manifest, lion_then_ball)
+    summary = extract_dataset("unit", TRACE, root=tmp_path, progress=False)
+    assert len(summary["extracted"]) == 4 and not summary["failed"]
+    weights = TraceBackbone(input_size=64, frames_per_segment=2).model.weight.detach().numpy()
+    for k, episode in enumerate(manifest.episodes):
+        truth = proposition_shares([sorted(lion_then_ball(k, i)) for i in range(40)])
+        views = [read_features(paths.feature_path("unit", "trace", episode.id, view, tmp_path),
+                               "trace") for view in episode.views]
+        assert views[0].shape == (1, 3, DIM)
+        assert not np.allclose(views[0], views[1])  # each view draws its own noise
+        for features in views:
+            recovered, *_ = np.linalg.lstsq(weights, features[0].T, rcond=None)
+            np.testing.assert_allclose(recovered.T, truth, atol=0.15)
+            residual = features[0] - truth @ weights.T
+            assert 0.8 * NOISE < residual.std() < 1.2 * NOISE
+
+
+def test_trace_features_are_the_same_on_a_rerun(tmp_path):
+    for folder in ("a", "b"):
+        manifest = make_dataset(tmp_path / folder, episodes=1, n_frames=40)
+        write_traces(tmp_path / folder, manifest, lion_then_ball)
+        extract_dataset("unit", TRACE, root=tmp_path / folder, progress=False)
+    first, second = (np.load(paths.feature_path("unit", "trace", "ep000", "top", tmp_path / f))
+                     for f in ("a", "b"))
+    np.testing.assert_array_equal(first, second)
+
+
+def test_a_trace_of_another_length_or_none_fails_that_video_only(tmp_path):
+    manifest = make_dataset(tmp_path, episodes=2, n_frames=40)
+    write_traces(tmp_path, manifest, lion_then_ball)
+    short = dataclasses.replace(manifest.episodes[0], n_frames=48)
+    save_manifest(dataclasses.replace(manifest, episodes=[short, manifest.episodes[1]]), tmp_path)
+    paths.trace_path("unit", "ep001", tmp_path).unlink()
+    summary = extract_dataset("unit", TRACE, root=tmp_path, progress=False)
+    errors = " ".join(failure["error"] for failure in summary["failed"])
+    assert len(summary["failed"]) == 4 and not summary["extracted"]
+    assert "48" in errors and "ep001.json: no trace" in errors
+
+
+def test_trace_backbone_refuses_a_video():
+    backbone = TraceBackbone(input_size=64, frames_per_segment=2)
+    with pytest.raises(TimidError, match="trace, not a video"):
+        backbone.extract_video("robot.mp4")
+
+
+def test_probed_propositions_of_the_two_tasks():
+    assert signal.probed_propositions("mutex") == ("lion", "ball", "lion&ball")
+    assert signal.probed_propositions("ordering") == ("lion", "ball", "lion&ball")
+
+
+def _segments(features, truth):
+    features = np.asarray(features, dtype=float).reshape(len(truth), -1)
+    return signal.Segments(features, {"lion": np.asarray(truth, dtype=np.uint8)},
+                           np.arange(len(truth)))
+
+
+def test_probe_of_a_separable_target_is_perfect_and_of_noise_near_chance():
+    rng = np.random.default_rng(0)
+    truth = rng.integers(0, 2, 400)
+    seen = _segments(truth + 0.1 * rng.normal(size=400), truth)
+    scored = signal.probe(seen, seen, "lion")
+    assert scored["ap"] == scored["roc_auc"] == 1.0
+    assert scored["positives"] == pytest.approx(truth.mean())
+    noise = signal.probe(_segments(rng.normal(size=(400, 3)), truth),
+                         _segments(rng.normal(size=(400, 3)), rng.integers(0, 2, 400)), "lion")
+    assert abs(noise["roc_auc"] - 0.5) < 0.1
+
+
+def test_probe_without_both_classes_is_not_a_number():
+    one_class = _segments(np.arange(10), np.zeros(10))
+    assert np.isnan(signal.probe(one_class, one_class, "lion")["ap"])
+
+
+def test_probe_rungs_on_trace_features_read_every_view_and_the_truth(tmp_path):
+    manifest = make_dataset(tmp_path, episodes=4, n_frames=40, views=("top",))
+    episodes = [dataclasses.replace(ep, task="mutex", split="train" if k < 2 else "test")
+                for k, ep in enumerate(manifest.episodes)]
+    save_manifest(dataclasses.replace(manifest, episodes=episodes), tmp_path)
+    write_traces(tmp_path, load_manifest("unit", tmp_path), lion_then_ball)
+    extract_dataset("unit", TRACE, root=tmp_path, progress=False)
+    segments = signal.split_segments("unit", "mutex", "test", "trace", tmp_path)
+    assert segments.features.shape == (6, DIM)
+    # segments [0,16) [16,32) [32,40): lion in the first; ball in the last two (and half
+    # the first: ties count); both in the first; the mistake labels of make_dataset
+    np.testing.assert_array_equal(segments.truth["lion"], [1, 0, 0] * 2)
+    np.testing.assert_array_equal(segments.truth["ball"], [1, 1, 1] * 2)
+    np.testing.assert_array_equal(segments.truth["lion&ball"], [1, 0, 0] * 2)
+    np.testing.assert_array_equal(segments.truth["ball2"], [0, 0, 0, 0, 1, 1])
+    np.testing.assert_array_equal(segments.truth[signal.MISTAKE], [0, 0, 0, 0, 1, 1])
+    table = signal.probe_rungs("unit", ["mutex"], "trace", tmp_path)
+    assert list(table["target"]) == ["lion", "ball", "lion&ball", signal.MISTAKE]
+    assert list(table["rung"]) == ["perception"] * 3 + ["strong supervision"]
+    with pytest.raises(TimidError, match="no sim val execution"):
+        signal.split_segments("unit", "mutex", "val", "trace", tmp_path)
+
+
+def test_largest_drop_names_the_rungs_and_the_points():
+    ladder = pd.DataFrame({
+        "task": ["mutex"] * 5, "rung": ["perception", "perception", "strong supervision",
+                                        "perfect perception", "real features"],
+        "score": [90.0, 60.0, 80.0, 70.0, 20.0]})
+    assert signal.largest_drop(ladder, "mutex") == (
+        "mutex: the largest drop is from perfect perception (70 %) to real features (20 %), "
+        "50 points.")
+    assert "not enough" in signal.largest_drop(ladder, "ordering")

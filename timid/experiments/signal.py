@@ -1,0 +1,154 @@
+"""The signal ladder: where the mistake's signal is lost between the pixels and the models.
+
+Rungs, per task, on the same simulated test split:
+
+* **perception**: a linear probe per proposition the task is about (``lion``, ``ball`` and
+  both at once), a logistic regression on standardised segment features trained on the
+  train split with the trace's truth (a segment holds a proposition when it holds in at least
+  half its frames, the rule of :func:`timid.features.segments.segment_labels`);
+* **strong supervision**: the same probe trained on the segment labels of the mistake (its
+  frame labels): an upper bound the weakly supervised models never get;
+* **perfect perception**: the models trained and tested on the ``trace`` backbone
+  (:mod:`timid.features.trace`), through the normal engine;
+* **real features**: the same models on the profile's backbone.
+
+Probes score segment average precision (:func:`sklearn.metrics.average_precision_score`)
+and ROC-AUC; a probe's segments are those of every view of every execution of the split.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from sklearn.linear_model import LogisticRegression
+from sklearn.metrics import average_precision_score, roc_auc_score
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from timid import paths
+from timid.checks import load_labels
+from timid.errors import TimidError
+from timid.features.cache import read_features
+from timid.features.segments import SEGMENT_LENGTH, segment_labels
+from timid.features.trace import PROPOSITIONS, proposition_shares
+from timid.io import read_json
+from timid.manifest import load_manifest
+
+MISTAKE = "mistake"  # the probe target of the strong-supervision rung
+RUNGS = ("perception", "strong supervision", "perfect perception", "real features")
+PROBE_C = 1.0  # the logistic regression's inverse L2 strength on standardised features
+
+
+def probed_propositions(task: str) -> tuple[str, ...]:
+    """What the perception rung probes for ``task``: its atomic propositions that the trace
+    backbone knows, and their conjunction when there are two (``lion&ball``)."""
+    from timid.specs import get_task
+
+    atoms = tuple(p for p in PROPOSITIONS if "&" not in p and p in get_task(task).propositions)
+    return atoms + (("&".join(atoms),) if len(atoms) == 2 else ())
+
+
+@dataclass
+class Segments:
+    """Every segment of one split of one task: features, per-target truth, owning execution."""
+
+    features: np.ndarray  # (N, D), the crops' mean
+    truth: dict[str, np.ndarray]  # target -> (N,) 0/1
+    executions: np.ndarray  # (N,) episode ids
+
+
+def split_segments(dataset: str, task: str, split: str, backbone: str,
+                   root: str | os.PathLike | None = None, domain: str = "sim") -> Segments:
+    """The segments of ``split`` (every view) with the truth of every proposition of
+    :data:`~timid.features.trace.PROPOSITIONS` and of the mistake."""
+    manifest = load_manifest(dataset, root)
+    episodes = manifest.select(task=task, split=split, domain=domain)
+    if not episodes:
+        raise TimidError(f"dataset {dataset!r}: no {domain} {split} execution of task {task!r}")
+    features, truth, owners = [], {name: [] for name in PROPOSITIONS + (MISTAKE,)}, []
+    for episode in episodes:
+        propositions = read_json(paths.trace_path(dataset, episode.id, root))["propositions"]
+        held = proposition_shares(propositions, SEGMENT_LENGTH) >= 0.5
+        mistake = segment_labels(load_labels(paths.labels_path(dataset, episode.id, root)))
+        for view in episode.views:
+            array = read_features(paths.feature_path(dataset, backbone, episode.id, view, root),
+                                  backbone)
+            if len(array[0]) != len(held):
+                raise TimidError(f"{paths.feature_path(dataset, backbone, episode.id, view, root)}"
+                                 f": {len(array[0])} segments, its trace has {len(held)}")
+            features.append(array.mean(axis=0))
+            for index, name in enumerate(PROPOSITIONS):
+                truth[name].append(held[:, index])
+            truth[MISTAKE].append(mistake)
+            owners += [episode.id] * len(held)
+    return Segments(np.concatenate(features).astype(np.float64),
+                    {name: np.concatenate(v).astype(np.uint8) for name, v in truth.items()},
+                    np.asarray(owners))
+
+
+def probe(train: Segments, test: Segments, target: str) -> dict[str, float]:
+    """Fit a linear probe of ``target`` on ``train``, score it on ``test``: segment AP,
+    ROC-AUC and the share of positive test segments (AP's chance level)."""
+    y_train, y_test = train.truth[target], test.truth[target]
+    positives = float(y_test.mean())
+    if len(set(y_train)) < 2 or len(set(y_test)) < 2:
+        return {"ap": np.nan, "roc_auc": np.nan, "positives": positives}
+    model = make_pipeline(StandardScaler(), LogisticRegression(C=PROBE_C, max_iter=2000))
+    model.fit(train.features, y_train)
+    scores = model.predict_proba(test.features)[:, 1]
+    return {"ap": float(average_precision_score(y_test, scores)),
+            "roc_auc": float(roc_auc_score(y_test, scores)), "positives": positives}
+
+
+def probe_rungs(dataset: str, tasks, backbone: str, root: str | os.PathLike | None = None,
+                fit: str = "train", score: str = "test") -> pd.DataFrame:
+    """The perception and strong-supervision rungs of every task: one row per probe
+    (task, rung, target, backbone, ap, roc_auc, positives), fitted on split ``fit`` and
+    scored on split ``score`` (``val`` to choose a feature recipe, ``test`` to report)."""
+    rows = []
+    for task in tasks:
+        train = split_segments(dataset, task, fit, backbone, root)
+        test = split_segments(dataset, task, score, backbone, root)
+        targets = [("perception", name) for name in probed_propositions(task)]
+        for rung, target in targets + [("strong supervision", MISTAKE)]:
+            rows.append({"task": task, "rung": rung, "target": target, "backbone": backbone}
+                        | probe(train, test, target))
+    return pd.DataFrame(rows)
+
+
+def model_rungs(summary: pd.DataFrame, rung: str, metric: str = "F1",
+                domain: str = "sim") -> pd.DataFrame:
+    """A model rung from a grid's aggregated table (:func:`timid.experiments.stats.aggregate`):
+    one row per (task, model, variant) with the metric's mean, std and seed count."""
+    rows = summary[(summary["metric"] == metric) & (summary["domain"] == domain)]
+    rows = rows.assign(rung=rung, target=rows["model"] + "/" + rows["variant"])
+    return rows[["task", "rung", "target", "mean", "std", "n"]].reset_index(drop=True)
+
+
+def largest_drop(ladder: pd.DataFrame, task: str) -> str:
+    """One sentence: between which rungs ``task`` loses the most (best row of each rung, in
+    percent; probes by AP, models by F1)."""
+    best = {}
+    for rung in RUNGS:
+        rows = ladder[(ladder["task"] == task) & (ladder["rung"] == rung)]
+        if len(rows):
+            best[rung] = float(rows["score"].max())
+    steps = [(best[a] - best[b], a, b) for a, b in zip(RUNGS, RUNGS[1:]) if a in best and b in best]
+    if not steps:
+        return f"{task}: not enough rungs measured to compare."
+    drop, a, b = max(steps)
+    return (f"{task}: the largest drop is from {a} ({best[a]:.0f} %) to {b} ({best[b]:.0f} %), "
+            f"{drop:.0f} points.")
+
+
+def ladder_table(probes: pd.DataFrame, *models: pd.DataFrame) -> pd.DataFrame:
+    """Probes and model rungs (:func:`model_rungs`) in one table: ``score`` in percent (probe
+    AP or model F1) and its spread over seeds (``std``, NaN for probes)."""
+    columns = ["task", "rung", "target", "metric", "score", "std", "n"]
+    parts = [probes.assign(score=100 * probes["ap"], std=np.nan, n=1, metric="segment AP")]
+    parts += [rung.assign(score=100 * rung["mean"], std=100 * rung["std"], metric="F1")
+              for rung in models]
+    return pd.concat([part[columns] for part in parts], ignore_index=True)
