@@ -23,8 +23,9 @@ def moving_video(tmp_path_factory):
     return write_video(tmp_path_factory.mktemp("v") / "moving.mp4", 40)
 
 
-def test_registry_names_the_four_backbones():
-    assert set(backbone_classes()) == {"efficientnet_lite0", "videomae", "clip_vision", "trace"}
+def test_registry_names_the_five_backbones():
+    assert set(backbone_classes()) == {"efficientnet_lite0", "efficientnet_lite0_grid", "videomae",
+                                       "clip_vision", "trace"}
     with pytest.raises(TimidError, match="unknown backbone"):
         get_backbone("resnet")
 
@@ -102,6 +103,31 @@ def test_missing_weights_are_clear_errors(tmp_path):
 def test_efficientnet_needs_two_frames_for_motion():
     with pytest.raises(ValueError, match="motion"):
         get_backbone("efficientnet_lite0", **(TINY | {"frames_per_segment": 1}))
+
+
+def test_grid_backbone_is_the_stride_16_map_pooled_to_5_by_5_cells_and_averaged_over_frames(
+        lite0, moving_video):
+    import torch
+    from torch.nn.functional import adaptive_avg_pool2d
+
+    grid = get_backbone("efficientnet_lite0_grid", **TINY)
+    assert grid.dim == 112 * 25 and grid.metadata()["recipe"] == "block10-grid5-frame-mean"
+    maps = {}
+    network = lite0.model.network
+    hook = network._blocks[10].register_forward_hook(lambda m, i, out: maps.update(out=out))
+    reader = grid.segment_reader(moving_video)
+    segments = np.stack(list(reader))  # (T, F, S, S, 3)
+    try:
+        with torch.inference_mode():
+            frames = lite0._to_tensor(segments).flatten(0, 1)
+            network.extract_features(frames)
+    finally:
+        hook.remove()
+    cells = adaptive_avg_pool2d(maps["out"], 5).flatten(1).view(len(segments), 2, -1)
+    expected = cells.mean(dim=1).numpy()  # the mean of the two sampled frames, no motion half
+    np.testing.assert_allclose(grid.extract_video(moving_video), expected, rtol=1e-4, atol=1e-5)
+    # one sampled frame is enough without a motion half
+    assert get_backbone("efficientnet_lite0_grid", input_size=64, frames_per_segment=1).dim == 2800
 
 
 def test_videomae_from_a_tiny_random_config_folder(tmp_path, moving_video):

@@ -145,12 +145,15 @@ def test_probe_rungs_on_trace_features_read_every_view_and_the_truth(tmp_path):
         signal.split_segments("unit", "mutex", "val", "trace", tmp_path)
 
 
-def test_largest_drop_names_the_rungs_and_the_points():
+def test_losses_of_each_rung_and_the_largest_named():
     ladder = pd.DataFrame({
-        "task": ["mutex"] * 5, "rung": ["perception", "perception", "strong supervision",
-                                        "perfect perception", "real features"],
-        "score": [90.0, 60.0, 80.0, 70.0, 20.0]})
-    assert signal.largest_drop(ladder, "mutex") == (
-        "mutex: the largest drop is from perfect perception (70 %) to real features (20 %), "
-        "50 points.")
-    assert "not enough" in signal.largest_drop(ladder, "ordering")
+        "task": ["mutex"] * 6, "rung": ["perception", "perception", "strong supervision",
+                                        "perfect perception", "perfect perception",
+                                        "real features"],
+        "score": [90.0, 60.0, 80.0, 70.0, 50.0, 20.0]})
+    assert signal.losses(ladder, "mutex") == {"perception": 40.0, "supervision": 30.0,
+                                              "features": 50.0}
+    assert signal.largest_loss(ladder, "mutex") == (
+        "mutex: the most is lost between perfect perception and the real features (the best "
+        "F1 of each), 50 points (against perception 40, supervision 30).")
+    assert signal.largest_loss(ladder, "ordering") == "ordering: no rung measured."

@@ -128,20 +128,38 @@ def model_rungs(summary: pd.DataFrame, rung: str, metric: str = "F1",
     return rows[["task", "rung", "target", "mean", "std", "n"]].reset_index(drop=True)
 
 
-def largest_drop(ladder: pd.DataFrame, task: str) -> str:
-    """One sentence: between which rungs ``task`` loses the most (best row of each rung, in
-    percent; probes by AP, models by F1)."""
-    best = {}
-    for rung in RUNGS:
-        rows = ladder[(ladder["task"] == task) & (ladder["rung"] == rung)]
-        if len(rows):
-            best[rung] = float(rows["score"].max())
-    steps = [(best[a] - best[b], a, b) for a, b in zip(RUNGS, RUNGS[1:]) if a in best and b in best]
-    if not steps:
-        return f"{task}: not enough rungs measured to compare."
-    drop, a, b = max(steps)
-    return (f"{task}: the largest drop is from {a} ({best[a]:.0f} %) to {b} ({best[b]:.0f} %), "
-            f"{drop:.0f} points.")
+def losses(ladder: pd.DataFrame, task: str) -> dict[str, float]:
+    """Where ``task`` loses its signal, in points of percent (:func:`ladder_table`'s rows):
+    ``perception`` 100 minus the weakest probe of a proposition (AP), ``supervision`` 100
+    minus the best model's F1 on perfect perception (what video labels and the models miss
+    with perfect input), ``features`` that F1 minus the best model's F1 on real features."""
+    rows = ladder[ladder["task"] == task]
+
+    def best(rung, pick=max):
+        scores = rows.loc[rows["rung"] == rung, "score"].dropna()
+        return pick(scores) if len(scores) else np.nan
+
+    perfect, real = best("perfect perception"), best("real features")
+    return {"perception": 100 - best("perception", min), "supervision": 100 - perfect,
+            "features": perfect - real}
+
+
+LOSS_WORDS = {"perception": "in perception (the weakest linear probe of a proposition)",
+              "supervision": "in weak supervision and the models (the best F1 on perfect "
+                             "perception)",
+              "features": "between perfect perception and the real features (the best F1 of "
+                          "each)"}
+
+
+def largest_loss(ladder: pd.DataFrame, task: str) -> str:
+    """One sentence: where ``task`` loses the most signal (:func:`losses`)."""
+    found = {name: value for name, value in losses(ladder, task).items() if not np.isnan(value)}
+    if not found:
+        return f"{task}: no rung measured."
+    name = max(found, key=found.get)
+    others = ", ".join(f"{other} {value:.0f}" for other, value in found.items() if other != name)
+    return (f"{task}: the most is lost {LOSS_WORDS[name]}, {found[name]:.0f} points"
+            + (f" (against {others})." if others else "."))
 
 
 def ladder_table(probes: pd.DataFrame, *models: pd.DataFrame) -> pd.DataFrame:

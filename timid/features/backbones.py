@@ -149,9 +149,14 @@ def segment_vectors(embeddings: torch.Tensor) -> torch.Tensor:
 
 
 class FrameBackbone(VideoBackbone):
-    """An image network applied per sampled frame; segment = [mean, mean |consecutive diff|]."""
+    """An image network applied per sampled frame; a segment pools its frames' embeddings.
+
+    With ``motion`` (the default) a segment is ``[mean, mean |consecutive diff|]`` of its
+    frames (:func:`segment_vectors`), without it the mean alone (:meth:`pool_segment`).
+    """
 
     recipe = "frame-mean+abs-diff-mean"
+    motion = True
 
     @property
     @abstractmethod
@@ -164,10 +169,14 @@ class FrameBackbone(VideoBackbone):
 
     @property
     def dim(self) -> int:
-        return 2 * self.frame_dim
+        return (2 if self.motion else 1) * self.frame_dim
+
+    def pool_segment(self, embeddings: torch.Tensor) -> torch.Tensor:
+        """``(..., F, frame_dim)`` embeddings of a segment's sampled frames -> ``(..., dim)``."""
+        return segment_vectors(embeddings) if self.motion else embeddings.mean(dim=-2)
 
     def _build(self) -> torch.nn.Module:
-        if self.frames_per_segment < 2:
+        if self.motion and self.frames_per_segment < 2:
             raise ValueError(f"{self.name}: frames_per_segment must be >= 2 for the motion "
                              f"component, got {self.frames_per_segment}")
         return self._build_network()
@@ -177,12 +186,12 @@ class FrameBackbone(VideoBackbone):
         """The image network with its weights."""
 
     def embed_segments(self, clips: torch.Tensor) -> torch.Tensor:
-        return segment_vectors(self._embed_clip_frames(clips))
+        return self.pool_segment(self._embed_clip_frames(clips))
 
     def embed_images(self, images: np.ndarray) -> torch.Tensor:
         """``(N, H, W, 3)`` uint8 RGB frames -> ``(C, N, frame_dim)`` float32 embeddings.
 
-        For a stream, one frame as it arrives: :func:`segment_vectors` of a segment's
+        For a stream, one frame as it arrives: :meth:`pool_segment` of a segment's
         sampled frames is its vector, equal to :meth:`extract_video_from`'s up to the
         float rounding of another batch size.
         """
@@ -234,6 +243,49 @@ class EfficientNetLite0Backbone(FrameBackbone):
 
     def embed_frames(self, frames: torch.Tensor) -> torch.Tensor:
         return self.model(frames)
+
+
+class EfficientNetLite0GridBackbone(EfficientNetLite0Backbone):
+    """EfficientNet-Lite0's stride-16 feature map, average-pooled to a grid that keeps *where*.
+
+    The map after block :data:`GRID_BLOCK` (112 channels at a sixteenth of the input: 10 x 10
+    at 160 px) is averaged over a :data:`GRID` x :data:`GRID` grid of cells and flattened,
+    ``frame_dim = 112 * 25``; a segment is the mean of its sampled frames (no motion half).
+    Robots are about 8 pixels wide in a 160-pixel top view: the head's global average
+    dilutes one to a 1/400 share of its vector, a cell keeps it beside the object it is at.
+    Chosen on the validation split by the perception probes of chapter 10
+    (``book/tables/features_default.csv``); the blocks after ``GRID_BLOCK`` are not run.
+    """
+
+    name = "efficientnet_lite0_grid"
+    recipe = "block10-grid5-frame-mean"
+    motion = False
+    frame_dim = 112 * 5 * 5
+
+    def _build_network(self) -> torch.nn.Module:
+        full = super()._build_network().network
+        return _GridFeatures(full, GRID_BLOCK, GRID)
+
+
+GRID_BLOCK = 10  # the last block at stride 16 (112 channels) of EfficientNet-Lite0
+GRID = 5  # cells per side of the grid backbone's pooling
+
+
+class _GridFeatures(torch.nn.Module):
+    """EfficientNet-Lite's stem and blocks ``0..last``, their map pooled to ``grid x grid``
+    cells: ``(N, 3, S, S) -> (N, channels * grid^2)``."""
+
+    def __init__(self, network: torch.nn.Module, last: int, grid: int) -> None:
+        super().__init__()
+        self.stem = torch.nn.Sequential(network._conv_stem, network._bn0, network._swish)
+        self.blocks = torch.nn.ModuleList(network._blocks[:last + 1])
+        self.grid = grid
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        x = self.stem(frames)
+        for block in self.blocks:
+            x = block(x)
+        return torch.nn.functional.adaptive_avg_pool2d(x, self.grid).flatten(1)
 
 
 #: (convolution, batch norm after it) in EfficientNet-Lite's stem and head, and in each block
@@ -360,8 +412,8 @@ def backbone_classes() -> dict[str, type[VideoBackbone]]:
     """Every backbone by name; read when asked, since the trace backbone's module imports this one."""
     from timid.features.trace import TraceBackbone
 
-    return {cls.name: cls for cls in (EfficientNetLite0Backbone, VideoMAEBackbone,
-                                      CLIPVisionBackbone, TraceBackbone)}
+    return {cls.name: cls for cls in (EfficientNetLite0Backbone, EfficientNetLite0GridBackbone,
+                                      VideoMAEBackbone, CLIPVisionBackbone, TraceBackbone)}
 
 
 def get_backbone(name: str, weights: str | None = None, *, input_size: int = 224,

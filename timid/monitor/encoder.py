@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from timid.features.backbones import FrameBackbone, VideoBackbone, segment_vectors
+from timid.features.backbones import FrameBackbone, VideoBackbone
 from timid.features.crops import decode_size
 from timid.features.segments import SEGMENT_LENGTH
 from timid.features.video import prepare_frame, sample_indices
@@ -64,7 +64,7 @@ class SegmentEncoder:
             self.samples.update({o: last for o in missing})
         picked = [self.samples[o] for o in self.offsets]
         if self.per_frame:
-            vector = segment_vectors(torch.cat(picked, dim=1)).numpy()  # (C, D)
+            vector = self.backbone.pool_segment(torch.cat(picked, dim=1)).numpy()  # (C, D)
         else:
             vector = self.backbone.embed_batch(np.stack(picked)[None])[:, 0]
         self._start_window()
