@@ -153,6 +153,17 @@ class TrainingData:
         return int(self.train[0].load_features().shape[-1])
 
 
+def check_splits(data: TrainingData, features: bool = True, test: bool = True) -> None:
+    """Read the frame labels (and, with ``features``, the features) of every video of every
+    split once, the test split's too unless ``test`` is false, so that a bad file stops a run
+    before its first epoch instead of after the training."""
+    tests = [item for items in data.tests.values() for item in items] if test else []
+    for item in [*data.train, *data.val, *tests]:
+        item.load_frame_labels()
+        if features:
+            item.load_features()
+
+
 def feature_statistics(items: list) -> tuple[np.ndarray, np.ndarray]:
     """Per-dimension mean and standard deviation over every segment (and crop) of ``items``.
 

@@ -34,6 +34,7 @@ from timid.data import (
     LoadedVideo,
     TrainingData,
     VideoDataModule,
+    check_splits,
     dataset_tasks,
     load_training_data,
     manifest_tests,
@@ -42,6 +43,7 @@ from timid.data import (
 from timid.devices import check_accelerator
 from timid.errors import TimidError
 from timid.io import atomic_write_json, read_json
+from timid.locks import exclusive, run_lock
 from timid.manifest import DOMAINS as MANIFEST_DOMAINS
 from timid.metrics import VideoScores, evaluate_scores, segments_to_frames
 from timid.models import get_model, get_spec
@@ -109,7 +111,8 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
           resume: bool = False, force: bool = False, data_root: str | os.PathLike | None = None,
           backbone: str | None = None, prompt_encoder: str | None = None,
           epochs: int | None = None, seed: int = 0, progress: bool = True, test: bool = True,
-          trained_as: str | os.PathLike | None = None, **overrides: Any) -> TrainResult:
+          trained_as: str | os.PathLike | None = None, wait: bool = False,
+          **overrides: Any) -> TrainResult:
     """Train a registered model on one task, keep its validation checkpoint and test it.
 
     ``task`` is a task key (:mod:`timid.tasksets`): one task, ``all`` (one model for every
@@ -132,6 +135,9 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
     (the same model, settings, seed, training and validation videos, e.g. the one-task twin
     of a leave-one-task-out run on a dataset of two tasks, :func:`training_twin`): its
     weights are taken, with no training, after checking that both models are built alike.
+
+    One process at a time trains into a run folder (:func:`timid.locks.run_lock`); another
+    is :class:`timid.locks.Busy`, or with ``wait`` waits for it.
     """
     # an unknown task, or one the dataset does not hold: TimidError naming the choices
     selection = tasksets.resolve(task, None, lambda: dataset_tasks(dataset, data_root))
@@ -148,25 +154,26 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
     settings = model_settings(cls, profile, {"epochs": epochs} | overrides)
     features = get_profile(profile).features
     out_dir = (Path(out) if out else default_out_dir(dataset, task, model, variant, seed)).absolute()
-    last, finished = out_dir / "checkpoints" / "last.ckpt", out_dir / "metrics.json"
-    if resume and force:
-        raise TimidError("--resume continues a run and --force replaces it: pass one of them")
-    if force and devices > 1:
-        raise TimidError("--force trains in a new folder per process: not with --devices > 1; "
-                         "remove the old run or choose another --out")
-    if resume and finished.is_file():
-        found = read_json(finished)
-        return TrainResult(out_dir, Path(found["checkpoint"]), found["test"], already_finished=True,
-                           train_seconds=found.get("train_seconds"))
-    if (last.exists() or finished.exists()) and not (resume or force):
-        raise TimidError(f"{out_dir}: a run is already there; pass --resume to continue it, "
-                         "--force to train it again, or choose another --out")
-    with replacing(out_dir) if force else nullcontext(out_dir) as run_dir:
-        data = load_training_data(dataset, task, backbone or features.backbone,
-                                  prompt_encoder or features.prompt_encoder, data_root, seed)
-        return _fit(cls, settings, variant, dataset, task, model, run_dir, out_dir, data,
-                    seed=seed, accelerator=accelerator, devices=devices, strategy=strategy,
-                    progress=progress, test=test, trained_as=trained_as)
+    with exclusive(run_lock(out_dir), f"run folder {out_dir}", wait):
+        last, finished = out_dir / "checkpoints" / "last.ckpt", out_dir / "metrics.json"
+        if resume and force:
+            raise TimidError("--resume continues a run and --force replaces it: pass one of them")
+        if force and devices > 1:
+            raise TimidError("--force trains in a new folder per process: not with --devices > 1; "
+                             "remove the old run or choose another --out")
+        if resume and finished.is_file():
+            found = read_json(finished)
+            return TrainResult(out_dir, Path(found["checkpoint"]), found["test"], already_finished=True,
+                               train_seconds=found.get("train_seconds"))
+        if (last.exists() or finished.exists()) and not (resume or force):
+            raise TimidError(f"{out_dir}: a run is already there; pass --resume to continue it, "
+                             "--force to train it again, or choose another --out")
+        with replacing(out_dir) if force else nullcontext(out_dir) as run_dir:
+            data = load_training_data(dataset, task, backbone or features.backbone,
+                                      prompt_encoder or features.prompt_encoder, data_root, seed)
+            return _fit(cls, settings, variant, dataset, task, model, run_dir, out_dir, data,
+                        seed=seed, accelerator=accelerator, devices=devices, strategy=strategy,
+                        progress=progress, test=test, trained_as=trained_as)
 
 
 def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_dir: Path,
@@ -175,6 +182,7 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
          trained_as: str | os.PathLike | None = None) -> TrainResult:
     """Fit in ``run_dir`` (``out_dir`` itself, or its replacement being built) and test."""
     last = run_dir / "checkpoints" / "last.ckpt"
+    check_splits(data, features=cls.inputs == "features", test=test)
     L.seed_everything(seed, workers=True, verbose=False)
     learn = training_items(cls, variant, data)
     module = cls.from_data(learn, settings, variant)
@@ -372,8 +380,9 @@ def evaluate(ckpt: str | os.PathLike, dataset: str, domain: str | None = None,
 
 
 def predict(video: str | os.PathLike, ckpt: str | os.PathLike, task: str | None = None,
-            threshold: float = DEFAULT_THRESHOLD) -> Prediction:
-    """Frame mistake probabilities of a video file, from a checkpoint alone.
+            threshold: float = DEFAULT_THRESHOLD, fps: float | None = None) -> Prediction:
+    """Frame mistake probabilities of a video file, from a checkpoint alone; its intervals in
+    seconds at ``fps``, else the video's own (checked) rate, else the checkpoint's.
 
     A features model: the video is cut into the same segments and embedded by the
     backbone its checkpoint names (:func:`timid.features.backbones.backbone_from_metadata`).
@@ -385,6 +394,7 @@ def predict(video: str | os.PathLike, ckpt: str | os.PathLike, task: str | None 
     video = Path(video)
     module = load(ckpt, task=task)
     meta = module.feature_meta
+    fps = video_fps(video, meta.get("fps", 16), fps)  # an implausible rate stops before the work
     length = int(meta.get("segment_length", 16))
     if module.inputs == "features":
         if not meta.get("backbone"):
@@ -401,6 +411,5 @@ def predict(video: str | os.PathLike, ckpt: str | os.PathLike, task: str | None 
     item = LoadedVideo(video.stem, -1, features, None, video, "", length, task or "")
     probabilities = module.score_video(item)
     frames = segments_to_frames(probabilities, n_frames, length)
-    fps = video_fps(video, meta.get("fps", 16))
     return Prediction(video, module.task, fps, frames, threshold,
                       mistake_intervals(frames, fps, threshold))

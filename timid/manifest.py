@@ -4,6 +4,9 @@
 creation (:mod:`timid.sim`), feature extraction and training. One *episode* is
 one execution of a task; it is recorded from one or more *views*, each view a
 video. All views of an episode share its frame labels, trace, label and split.
+The dataset's name and every episode id, task and view become parts of paths:
+each must be a safe name (:func:`timid.paths.check_name`), checked as the
+manifest is read, before any file of it is touched.
 """
 
 from __future__ import annotations
@@ -38,6 +41,10 @@ class Episode:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        paths.check_name(self.id, "episode id")
+        paths.check_name(self.task, f"episode {self.id}: task")
+        for view in self.views:
+            paths.check_name(view, f"episode {self.id}: view")
         if self.split not in SPLITS:
             raise ValueError(f"episode {self.id}: split {self.split!r} not in {SPLITS}")
         if self.domain not in DOMAINS:
@@ -60,6 +67,9 @@ class Manifest:
     seed: int = 0
     code_version: str = ""
     version: int = MANIFEST_VERSION
+
+    def __post_init__(self) -> None:
+        paths.check_name(self.name, "dataset name")
 
     def select(self, task: str | None = None, split: str | None = None,
                domain: str | None = None) -> list[Episode]:
@@ -88,6 +98,8 @@ class Manifest:
             )
         except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"{source}: malformed manifest ({err})") from None
+        except paths.UnsafeName as err:
+            raise paths.UnsafeName(f"{source}: {err}") from None
 
 
 def load_manifest(dataset: str, root: str | os.PathLike | None = None) -> Manifest:

@@ -47,13 +47,18 @@ def mistake_intervals(frame_probabilities: np.ndarray, fps: float,
     return [(start / fps, stop / fps) for start, stop in zip(edges[::2], edges[1::2])]
 
 
-def video_fps(path: Path, fallback: float) -> float:
-    import cv2
+def video_fps(path: Path, fallback: float, given: float | None = None) -> float:
+    """``given``, else the rate the video reports (checked: :func:`timid.videoio.capture_fps`),
+    else ``fallback``."""
+    from timid.videoio import capture_fps, open_video
 
-    capture = cv2.VideoCapture(str(path))
-    fps = capture.get(cv2.CAP_PROP_FPS) if capture.isOpened() else 0.0
-    capture.release()
-    return float(fps) if fps and fps > 0 else float(fallback)
+    if given is not None:
+        return float(given)
+    capture = open_video(path)
+    try:
+        return capture_fps(capture, path, path) or float(fallback)
+    finally:
+        capture.release()
 
 
 def write_prediction_csv(prediction: Prediction, out_dir: str | os.PathLike) -> Path:

@@ -19,6 +19,7 @@ A test video's frame labels are the next ``16 * T`` entries of ``gt.npy``.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -33,7 +34,7 @@ from timid.errors import TimidError
 from timid.features.segments import SEGMENT_LENGTH
 from timid.io import atomic_path, atomic_write_json, read_json, running, sha256_file
 from timid.manifest import DOMAINS as MANIFEST_DOMAINS
-from timid.paths import REPO_ROOT, data_root
+from timid.paths import REPO_ROOT, UnsafeName, check_name, data_root
 
 BENCHMARKS = ("mutex", "ordering", "bridge", "mutex_real", "ordering_real")
 REAL_DOMAIN = "real"  # the test domain of the ``_real`` benchmarks
@@ -107,6 +108,10 @@ def _parse_list(path: Path) -> dict[str, list[tuple[int, str]]]:
         match = _CROP_FILE.match(name)
         if match is None:
             raise TimidError(f"{path}:{number}: {name!r} is not episode_<id>_i3d_<crop>.npy")
+        try:
+            check_name(match["id"], "episode id")
+        except UnsafeName as err:
+            raise UnsafeName(f"{path}:{number}: {err}") from None
         videos.setdefault(match["id"], []).append((int(match["crop"]), name))
     return videos
 
@@ -221,10 +226,11 @@ def fetch_release(root=None, source: str | os.PathLike | None = None,
     (checked against the pin file's, where it lists them) are recorded in
     ``release/release-lock.json`` with where they came from, and only then do
     they move into the release, one rename each. Fetches add up: the hub's
-    features and a local folder of annotations make one release.
+    features and a local folder of annotations make one release. A fetch that fails
+    leaves no folder it created.
     """
     target = release_dir(root)
-    target.mkdir(parents=True, exist_ok=True)
+    created = [folder for folder in (target.parent, target) if not folder.exists()]
     for stale in target.parent.glob(".release-*.part"):
         if not running(int(stale.name.split("-")[1].split(".")[0])):
             shutil.rmtree(stale, ignore_errors=True)
@@ -263,8 +269,13 @@ def fetch_release(root=None, source: str | os.PathLike | None = None,
             (target / rel).parent.mkdir(parents=True, exist_ok=True)
             os.replace(staging / rel, target / rel)
         atomic_write_json(lock_path, lock)
-    finally:
+    except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
+        for folder in reversed(created):
+            with contextlib.suppress(OSError):  # only an empty one goes
+                folder.rmdir()
+        raise
+    shutil.rmtree(staging, ignore_errors=True)
     return target
 
 

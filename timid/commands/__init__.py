@@ -20,6 +20,12 @@ def add_data_root_argument(parser: argparse.ArgumentParser) -> None:
                         help="data root (default: $TIMID_DATA or ./data)")
 
 
+def add_wait_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--wait", action="store_true",
+                        help=f"wait for another process writing {what} to finish (default: stop "
+                             "with exit status 1, naming it)")
+
+
 def positive_int(text: str) -> int:
     """An argparse type: an integer >= 1 (epochs, workers, devices)."""
     try:
@@ -28,6 +34,17 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def positive_number(text: str) -> float:
+    """An argparse type: a finite number > 0 (frame rates)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 < value < float("inf"):  # also False for NaN
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
 
 

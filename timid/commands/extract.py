@@ -2,14 +2,21 @@
 
 Settings default to the profile's ``features`` section; the dataset defaults to
 the one the profile generates. Videos already extracted with the same settings
-are skipped. Exit status 1 when some videos could not be read (they are listed).
+are skipped. Exit status 1 when some videos could not be read (they are listed),
+or when another process is writing the dataset (``--wait`` waits for it).
+Ctrl-C stops with exit status 130, saying how many videos' features are kept
+(each is written whole) and that the same command resumes.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import signal
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 
-from timid.commands import add_data_root_argument, add_profile_argument, positive_int
+from timid.commands import add_data_root_argument, add_profile_argument, add_wait_argument, positive_int
 from timid.devices import ACCELERATORS, check_accelerator
 from timid.profiles import PRECISIONS
 
@@ -33,10 +40,29 @@ def add_arguments(parser) -> None:
     parser.add_argument("--overwrite", action="store_true",
                         help="replace cached features made with other settings")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_wait_argument(parser, "the dataset")
+
+
+@contextmanager
+def noting_interrupts() -> Iterator[list[int]]:
+    """Ctrl-C as KeyboardInterrupt, remembered: Lightning turns it into ``SystemExit(1)``."""
+    seen: list[int] = []
+
+    def interrupt(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, interrupt)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def run(args) -> int:
-    from timid.features.cache import extract_features, summary_lines
+    from timid.features.cache import extract_features, summary_lines, verify_features
+    from timid.locks import dataset_lock, exclusive
+    from timid.manifest import load_manifest
     from timid.profiles import get_profile
 
     check_accelerator(args.accelerator)
@@ -48,9 +74,24 @@ def run(args) -> int:
         changes["weights"] = None  # the profile's weights belong to its own backbone
     config = dataclasses.replace(profile.features, **changes)
     dataset = args.dataset or profile.name
-    summary = extract_features(dataset, config, root=args.data_root, devices=args.devices,
-                               progress=not args.no_progress, overwrite=args.overwrite,
-                               accelerator=args.accelerator, prompt_weights=args.prompt_weights)
+    manifest = load_manifest(dataset, args.data_root)  # every name checked before the lock
+    with exclusive(dataset_lock(dataset, args.data_root), f"dataset {dataset}", args.wait), \
+            noting_interrupts() as interrupted:
+        try:
+            summary = extract_features(dataset, config, root=args.data_root, devices=args.devices,
+                                       progress=not args.no_progress, overwrite=args.overwrite,
+                                       accelerator=args.accelerator,
+                                       prompt_weights=args.prompt_weights)
+        except (KeyboardInterrupt, SystemExit):
+            if not interrupted:
+                raise
+            videos = sum(len(ep.views) for ep in manifest.episodes)
+            bad = sum(problem.episode is not None
+                      for problem in verify_features(dataset, config, args.data_root))
+            print(f"timid extract: interrupted: the features of {videos - bad} of {videos} videos "
+                  f"are kept (each written whole); run the same command again to extract the "
+                  f"other {bad}", file=sys.stderr)
+            return 130
     print("\n".join(summary_lines(summary)))
     for task, path in summary["prompts"].items():
         print(f"prompts {task}: {path}")

@@ -14,7 +14,7 @@ and is named ``<profile>-response+absence`` (the profile of that name,
 :func:`timid.profiles.with_tasks`), beside the profile's own.
 """
 
-from timid.commands import add_data_root_argument, add_profile_argument, positive_int
+from timid.commands import add_data_root_argument, add_profile_argument, add_wait_argument, positive_int
 from timid.specs import TASKS
 
 HELP = "create the simulated dataset of a profile"
@@ -38,6 +38,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--domain", choices=DOMAINS, default="robots",
                         help="robots: the multi-robot dataset <profile> (default); arm: the robot-arm "
                              "dataset <profile>-arm")
+    add_wait_argument(parser, "the dataset")
 
 
 def reopen_bad_episodes(profile, seed: int, root) -> list[str]:
@@ -58,6 +59,7 @@ def reopen_dataset(name: str, recipe: str, seed: int, root) -> list[str]:
     from timid import paths
     from timid.checks import verify_dataset
     from timid.manifest import load_manifest
+    from timid.sim.driver import check_dataset_folders
 
     try:
         manifest = load_manifest(name, root)
@@ -66,21 +68,17 @@ def reopen_dataset(name: str, recipe: str, seed: int, root) -> list[str]:
     if manifest.seed != seed or manifest.config.get("recipe") != recipe:
         return []
     problems = verify_dataset(manifest, root)
+    check_dataset_folders(name, root)
     for episode in sorted({problem.episode for problem in problems}):
         paths.trace_path(name, episode, root).unlink(missing_ok=True)
     return [str(problem) for problem in problems]
 
 
-def generate_arm(args):
+def generate_arm(args, profile):
     """``--domain arm``: the profile's arm dataset, bad episodes redone first."""
-    from timid.errors import TimidError
-    from timid.profiles import get_profile
     from timid.sim.arm.config import dataset_name
     from timid.sim.arm.generate import generate_arm_dataset, recipe_key
 
-    if args.manifest:
-        raise TimidError("--manifest: committed recipes are multi-robot datasets; drop --domain arm")
-    profile = get_profile(args.profile)
     for problem in reopen_dataset(dataset_name(profile.name), recipe_key(profile.arm, args.seed), args.seed,
                                   args.data_root):
         print(f"redo: {problem}")
@@ -88,31 +86,46 @@ def generate_arm(args):
                                 progress=not args.no_progress, force=args.force)
 
 
+def generate_robots(args, profile):
+    """The profile's multi-robot dataset, bad episodes redone first."""
+    from timid.sim.generate import generate_dataset
+
+    for problem in reopen_bad_episodes(profile, args.seed, args.data_root):
+        print(f"redo: {problem}")
+    return generate_dataset(profile, root=args.data_root, seed=args.seed, workers=args.workers,
+                            progress=not args.no_progress, force=args.force)
+
+
 def run(args) -> int:
     from timid import paths
     from timid.errors import TimidError
+    from timid.locks import dataset_lock, exclusive
     from timid.profiles import get_profile, with_tasks
 
     if args.tasks and (args.domain == "arm" or args.manifest):
         raise TimidError("--tasks: the tasks of a multi-robot dataset; not with --domain arm or "
                          "--manifest (a recipe has its own)")
-    if args.domain == "arm":
-        manifest = generate_arm(args)
-    elif args.manifest:
-        from timid.sim.recipes import rebuild
+    if args.manifest and args.domain == "arm":
+        raise TimidError("--manifest: committed recipes are multi-robot datasets; drop --domain arm")
+    if args.manifest:
+        from timid.sim.recipes import load_recipe, rebuild
 
-        manifest = rebuild(args.manifest, root=args.data_root, workers=args.workers,
-                           progress=not args.no_progress)
-        print(f"rebuilt {manifest.name}: {len(manifest.files)} files verified")
+        name = load_recipe(args.manifest)[1].name
     else:
-        from timid.sim.generate import generate_dataset
+        from timid.sim.arm.config import dataset_name
 
         profile = get_profile(args.profile)
         if args.tasks:
             profile = with_tasks(profile, args.tasks)
-        for problem in reopen_bad_episodes(profile, args.seed, args.data_root):
-            print(f"redo: {problem}")
-        manifest = generate_dataset(profile, root=args.data_root, seed=args.seed, workers=args.workers,
-                                    progress=not args.no_progress, force=args.force)
+        name = dataset_name(profile.name) if args.domain == "arm" else profile.name
+    with exclusive(dataset_lock(name, args.data_root), f"dataset {name}", args.wait):
+        if args.manifest:
+            manifest = rebuild(args.manifest, root=args.data_root, workers=args.workers,
+                               progress=not args.no_progress)
+            print(f"rebuilt {manifest.name}: {len(manifest.files)} files verified")
+        elif args.domain == "arm":
+            manifest = generate_arm(args, profile)
+        else:
+            manifest = generate_robots(args, profile)
     print(f"{paths.manifest_path(manifest.name, args.data_root)}: {len(manifest.episodes)} episodes")
     return 0

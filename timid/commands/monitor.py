@@ -6,12 +6,14 @@ raw frames on stdin (``--size WxH``, ``rgb24`` by default, e.g. from
 scored the moment it completes, from the past and present only, and printed
 as one line (time, probability, state); ``ALARM raised`` / ``alarm cleared``
 lines mark the alarm's changes. ``--jsonl`` writes the same events as JSON
-lines. Ctrl-C, the end of the source or a broken source end with a summary.
+lines. Ctrl-C, the end of the source or a broken source end with a summary;
+a broken source (a stream ending inside a frame, a file that stops decoding)
+exits with status 2 (1 for an error of the machine).
 """
 
 from __future__ import annotations
 
-from timid.commands import positive_int, probability
+from timid.commands import positive_int, positive_number, probability
 from timid.monitor.scoring import SCORERS
 
 HELP = "score a live video segment by segment and raise an alarm on a mistake"
@@ -33,8 +35,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--mode", default="causal", choices=tuple(SCORERS),
                         help="causal: the model's causal mode, the past's keys and values cached "
                              "(default); prefix: the whole model re-run on every prefix")
-    parser.add_argument("--fps", type=float, default=None,
-                        help="frame rate when the source does not report one")
+    parser.add_argument("--fps", type=positive_number, default=None,
+                        help="frame rate of the source (default: the one it reports)")
     parser.add_argument("--size", default=None, metavar="WxH", help="frame size of raw stdin frames")
     parser.add_argument("--pixel-format", default="rgb24", choices=("rgb24", "bgr24"),
                         help="byte order of raw stdin frames (default rgb24)")
@@ -62,4 +64,4 @@ def run(args) -> int:
     finally:
         torch.set_num_threads(previous)
     print(summary.line())
-    return 0
+    return summary.exit_code

@@ -8,7 +8,7 @@ mistake happens and when (seconds).
 
 from __future__ import annotations
 
-from timid.commands import add_task_argument, probability
+from timid.commands import add_task_argument, positive_number, probability
 
 HELP = "frame-by-frame mistake probabilities for a video file"
 
@@ -20,6 +20,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", default=".", metavar="DIR", help="output folder (default: .)")
     parser.add_argument("--threshold", type=probability, default=None,
                         help="probability at which a frame counts as a mistake (default 0.5)")
+    parser.add_argument("--fps", type=positive_number, default=None,
+                        help="frame rate of the video (default: the one it reports)")
 
 
 def run(args) -> int:
@@ -41,7 +43,7 @@ def run(args) -> int:
         print(f"note: {args.video}: {width}x{height} frames are resized to a square for the "
               "backbone (the aspect ratio is not kept)", file=sys.stderr)
     given = {} if args.threshold is None else {"threshold": args.threshold}
-    prediction = predict(args.video, args.ckpt, task=args.task, **given)
+    prediction = predict(args.video, args.ckpt, task=args.task, fps=args.fps, **given)
     csv_path = write_prediction_csv(prediction, args.out)
     png_path = save_figure(plot_prediction(prediction),
                            Path(args.out) / f"{prediction.video.stem}.probabilities.png")

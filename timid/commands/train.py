@@ -23,6 +23,7 @@ from timid.commands import (
     add_device_arguments,
     add_model_argument,
     add_profile_argument,
+    add_wait_argument,
     positive_int,
 )
 from timid.specs import TASKS
@@ -56,6 +57,7 @@ def add_arguments(parser) -> None:
                         help="pretrained weights of a model that has them (qwen2_5_vl: a local "
                              "folder or a hub id in the Hugging Face cache)")
     parser.add_argument("--seed", type=int, default=0)
+    add_wait_argument(parser, "the run folder")
 
 
 def run(args) -> int:
@@ -75,7 +77,7 @@ def run(args) -> int:
                    accelerator=args.accelerator, devices=args.devices, strategy=args.strategy,
                    resume=args.resume, force=args.force, data_root=args.data_root, backbone=args.backbone,
                    prompt_encoder=args.prompt_encoder, epochs=args.epochs, seed=args.seed,
-                   weights=args.weights)
+                   weights=args.weights, wait=args.wait)
     if result.already_finished:
         print(f"{result.out_dir}: the run has already finished; nothing to do "
               "(--force trains it again)")

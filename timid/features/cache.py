@@ -123,6 +123,9 @@ def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int
     if devices < 1:
         raise ValueError(f"devices must be >= 1, got {devices}")
     manifest = load_manifest(dataset, root)
+    paths.check_inside(paths.dataset_features_dir(dataset, root),
+                       paths.features_dir(dataset, config.backbone, root),
+                       paths.prompts_dir(dataset, config.prompt_encoder, root))
     threads = threads or max(1, (os.cpu_count() or 1) // devices)
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)  # for this extraction only: the caller's count is restored

@@ -17,9 +17,10 @@ import cv2
 import numpy as np
 
 from timid.errors import TimidError
-from timid.videoio import iter_frames, open_video
+from timid.videoio import capture_fps, iter_frames, open_video
 
 PIXEL_FORMATS = ("rgb24", "bgr24")
+MAX_SIDE = 16384  # pixels: the largest frames a video codec makes
 
 
 class SourceError(TimidError):
@@ -29,10 +30,13 @@ class SourceError(TimidError):
 class CaptureSource:
     """Frames of an opened OpenCV capture (a file or a camera)."""
 
-    def __init__(self, capture, name: str, fps: float | None = None) -> None:
+    def __init__(self, capture, name: str, fps: float | None = None, path=None) -> None:
         self.capture, self.name = capture, name
-        reported = capture.get(cv2.CAP_PROP_FPS)
-        self.fps = fps or (float(reported) if reported and reported > 0 else None)
+        try:
+            self.fps = fps or capture_fps(capture, name, path)
+        except TimidError:
+            capture.release()
+            raise
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return iter_frames(self.capture)
@@ -90,6 +94,9 @@ def parse_size(text: str) -> tuple[int, int]:
         width, height = (int(part) for part in text.lower().split("x"))
     except ValueError:
         raise SourceError(f"frame size {text!r} is not WIDTHxHEIGHT (e.g. 224x224)") from None
+    if max(width, height) > MAX_SIDE:  # before a frame's buffer is allocated
+        raise SourceError(f"--size {text}: frames larger than {MAX_SIDE}x{MAX_SIDE} are not "
+                          "video frames")
     return width, height
 
 
@@ -108,4 +115,4 @@ def open_source(spec: str, *, fps: float | None = None, size: str | None = None,
             capture.release()
             raise SourceError(f"camera {spec}: cannot be opened (no such device?)")
         return CaptureSource(capture, f"camera {spec}", fps)
-    return CaptureSource(open_video(spec), spec, fps)
+    return CaptureSource(open_video(spec), spec, fps, spec)

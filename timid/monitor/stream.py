@@ -4,7 +4,9 @@ A segment's latency runs from the moment the frame that completes it leaves
 the source to the moment its event is ready (embedding what remains, scoring,
 the alarm). The loop ends at the end of the stream, on Ctrl-C, or when the
 source breaks, always with a :class:`Summary`; events already reported stay
-reported (:class:`EventLog` flushes each JSON line as it is written).
+reported (:class:`EventLog` flushes each JSON line as it is written). A broken
+source gives the summary the exit status of its error (2: a bad stream, 1: the
+machine's), so that it never reads as success.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from timid.errors import TimidError
+from timid.errors import EXIT_ENVIRONMENT, TimidError
 from timid.monitor.alarm import Alarm
 from timid.monitor.encoder import SegmentEncoder
 
@@ -58,6 +60,7 @@ class Summary:
     alarms: int = 0
     first_alarm_s: float | None = None
     latencies_ms: list[float] = field(default_factory=list)
+    exit_code: int = 0  # non-zero when the source broke
 
     @property
     def frames_per_second(self) -> float:
@@ -140,6 +143,7 @@ def monitor(source: Iterable[np.ndarray], encoder: SegmentEncoder, scorer, alarm
         summary.ended = "interrupted"
     except (TimidError, OSError, cv2.error) as err:
         summary.ended = f"source broke: {err}"
+        summary.exit_code = getattr(err, "exit_code", EXIT_ENVIRONMENT)
     summary.seconds = time.perf_counter() - start
     return summary
 
