@@ -15,6 +15,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -399,3 +400,255 @@ def test_read_only_output_is_refused_before_the_work(tree, read_only, capsys, mo
     assert err.strip() == (f"timid evaluate: error: {folder}: cannot write here "
                            f"({os.strerror(errno.EROFS)})")
     assert md5_tree(tree) == before
+
+
+# --- untrusted input: names that would leave the data root, links, locks, rates, sizes ------
+
+OUTSIDE_FILE = "outside/escape.json"
+UNSAFE = {  # name: (manifest edit, the entry the message must quote)
+    "traversal-id": (lambda m, tree: m["episodes"][0].update(id="../../../outside/escape"),
+                     "'../../../outside/escape'"),
+    "absolute-id": (lambda m, tree: m["episodes"][0].update(id=str(tree / "abs")), "abs'"),
+    "view-with-separator": (lambda m, tree: m["episodes"][0].update(views=["../top"]), "'../top'"),
+    "task-dot-dot": (lambda m, tree: m["episodes"][0].update(task=".."), "task '..'"),
+    "dataset-name": (lambda m, tree: m.update(name="../x"), "dataset name '../x'"),
+}
+
+
+def manifest_commands(tree: Path) -> dict[str, tuple[list[str], Path]]:
+    """Every command that reads a manifest, and the manifest it reads (``tiny``: a copy)."""
+    data = tree / "data"
+    tiny = paths.manifest_path("tiny", data)
+    recipe = tree / "recipe.json"
+    return {
+        "verify": (["verify", "--dataset", "synth", "--profile", "tiny", "--data-root", str(data)],
+                   paths.manifest_path("synth", data)),
+        "extract": (["extract", "--dataset", "synth", "--profile", "tiny", "--data-root",
+                     str(data), "--no-progress"], paths.manifest_path("synth", data)),
+        "train": (train_synth(tree), paths.manifest_path("synth", data)),
+        "evaluate": (evaluate_synth(tree), paths.manifest_path("synth", data)),
+        "sweep": (["sweep", "--dataset", "synth", "--grid", "lr=1e-4", "--out", str(tree / "sw"),
+                   "--profile", "tiny", "--data-root", str(data)], paths.manifest_path("synth", data)),
+        "generate": (["generate", "--profile", "tiny", "--data-root", str(data), "--no-progress"],
+                     tiny),
+        "generate-recipe": (["generate", "--manifest", str(recipe), "--data-root",
+                             str(tree / "rebuilt"), "--no-progress"], recipe),
+    }
+
+
+@pytest.mark.parametrize("command", ["verify", "extract", "train", "evaluate", "sweep", "generate",
+                                     "generate-recipe"])
+@pytest.mark.parametrize("unsafe", UNSAFE)
+def test_an_unsafe_name_in_a_manifest_is_refused_before_any_file_is_touched(unsafe, command, tree,
+                                                                            capsys):
+    edit, quoted = UNSAFE[unsafe]
+    argv, manifest_file = manifest_commands(tree)[command]
+    manifest = read_json(paths.manifest_path("synth", tree / "data"))
+    manifest["config"] = {"profile": "tiny", "dataset": {}}
+    edit(manifest, tree)
+    atomic_write_json(manifest_file, manifest)
+    (tree / OUTSIDE_FILE).parent.mkdir()
+    (tree / OUTSIDE_FILE).write_text("{}")
+    before = md5_tree(tree)
+    code, err = run_case(argv, capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith(f"timid {argv[0]}: error: {manifest_file}: ") and quoted in err, err
+    assert "not a safe name" in err, err
+    assert md5_tree(tree) == before and not list(tree.glob("abs__*"))
+
+
+def test_an_unsafe_episode_name_in_a_release_list_is_refused(tmp_path, capsys):
+    from test_data import make_release_tree
+
+    make_release_tree(tmp_path)
+    listing = tmp_path / "release" / "mutex" / "train_list.list"
+    listing.write_text(listing.read_text() + "/x/episode_..%2f_i3d_0.npy\n")
+    code, err = run_case(["train", "--dataset", "release:mutex", "--task", "mutex", "--profile",
+                          "tiny", "--epochs", "1", "--out", str(tmp_path / "run"),
+                          "--data-root", str(tmp_path)], capsys)
+    assert code == 2 and f"{listing}:" in err and "episode id '..%2f' is not a safe name" in err, err
+
+
+@pytest.mark.parametrize("command, linked", [
+    (["generate", "--profile", "tiny", "--no-progress"], "tiny/labels"),
+    (["generate", "--profile", "tiny", "--no-progress"], "tiny/traces"),
+    (["extract", "--dataset", "synth", "--profile", "tiny", "--no-progress"],
+     f"features/synth/{REAL_BACKBONE}"),
+], ids=["generate-labels", "generate-traces", "extract-features"])
+def test_a_folder_linked_outside_its_dataset_is_refused(command, linked, tree, capsys):
+    outside = tree / "outside"
+    outside.mkdir()
+    (outside / "kept.npy").write_bytes(b"keep me")
+    link = tree / "data" / linked
+    link.parent.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(link, ignore_errors=True)
+    link.symlink_to(outside, target_is_directory=True)
+    before = md5_tree(tree)
+    code, err = run_case([*command, "--data-root", str(tree / "data")], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"{link}: resolves to {outside.resolve()}, outside" in err, err
+    assert md5_tree(tree) == before and sorted(p.name for p in outside.iterdir()) == ["kept.npy"]
+
+
+HOLD = ("import sys, time; from timid.locks import exclusive\n"
+        "with exclusive(sys.argv[1], 'test'):\n"
+        "    print('held', flush=True); time.sleep(float(sys.argv[2]))\n")
+
+
+def holder(lock: Path, seconds: float) -> subprocess.Popen:
+    """A process holding ``lock`` for ``seconds``, once it said so."""
+    process = subprocess.Popen([sys.executable, "-c", HOLD, str(lock), str(seconds)],
+                               stdout=subprocess.PIPE, text=True)
+    assert process.stdout.readline().strip() == "held"
+    return process
+
+
+@pytest.mark.parametrize("command", ["train", "extract", "generate"])
+def test_a_second_process_is_told_who_holds_the_lock_and_exits_1(command, tree, capsys):
+    from timid.locks import dataset_lock, run_lock
+
+    argv = {"train": train_synth(tree),
+            "extract": ["extract", "--dataset", "synth", "--profile", "tiny",
+                        "--data-root", str(tree / "data")],
+            "generate": ["generate", "--profile", "tiny", "--data-root", str(tree / "data")]}[command]
+    lock = {"train": run_lock(tree / "runs" / "new"), "extract": dataset_lock("synth", tree / "data"),
+            "generate": dataset_lock("tiny", tree / "data")}[command]
+    process = holder(lock, 60)
+    try:
+        before = md5_tree(tree)
+        code, err = run_case(argv, capsys)
+    finally:
+        process.kill()
+        process.wait()
+    assert code == 1 and len(err.strip().splitlines()) == 1, err
+    assert f"in use by process {process.pid} (lock {lock})" in err and "--wait" in err, err
+    assert md5_tree(tree) == before
+
+
+def test_with_wait_the_second_process_waits_for_the_first(tree, capsys):
+    from timid.locks import run_lock
+
+    process = holder(run_lock(tree / "runs" / "new"), 2)
+    code, err = run_case(train_synth(tree) + ["--wait"], capsys)
+    process.wait()
+    assert code == 0 and f"waiting for process {process.pid}" in err, err
+    assert (tree / "runs" / "new" / "metrics.json").is_file()
+
+
+def test_a_lock_left_by_a_killed_process_is_taken_over(tmp_path):
+    from timid.locks import exclusive
+
+    lock = tmp_path / ".d.lock"
+    process = holder(lock, 60)
+    process.kill()
+    process.wait()
+    assert lock.is_file()  # left behind, naming a pid that no longer runs
+    with exclusive(lock, "dataset d"):
+        assert str(os.getpid()) in lock.read_text()
+    assert not lock.exists()
+
+
+def no_rate_avi(path: Path, rate: int = 0) -> Path:
+    """An MJPEG AVI whose headers declare ``rate`` frames per second (0: none, and OpenCV
+    then reports the 25 FFmpeg assumes)."""
+    writer = cv2.VideoWriter(str(path.with_suffix(".tmp.avi")), cv2.VideoWriter_fourcc(*"MJPG"), 8,
+                             (32, 32))
+    for i in range(40):
+        writer.write(np.full((32, 32, 3), (7 * i) % 255, dtype=np.uint8))
+    writer.release()
+    data = bytearray(path.with_suffix(".tmp.avi").read_bytes())
+    path.with_suffix(".tmp.avi").unlink()
+    main_header, stream = data.find(b"avih"), data.find(b"strh")
+    data[main_header + 8:main_header + 12] = (0).to_bytes(4, "little")  # no frame period
+    data[stream + 28:stream + 36] = (1).to_bytes(4, "little") + rate.to_bytes(4, "little")
+    path.write_bytes(data)
+    return path
+
+
+def monitor_argv(tree: Path, source: str, *extra: str) -> list[str]:
+    return ["monitor", source, "--task", "mutex", "--ckpt",
+            str(tree / "runs" / "real" / "checkpoints" / "best.ckpt"), "--quiet", *extra]
+
+
+@pytest.mark.parametrize("rate, words", [(0, "the container declares no frame rate (OpenCV guesses 25 fps)"),
+                                         (2147483647, "frame rate 2.14748e+09 fps is implausible (outside 1-240)")])
+@pytest.mark.parametrize("command", ["predict", "monitor"])
+def test_an_implausible_frame_rate_is_an_error_naming_fps(command, rate, words, tree, capsys):
+    video = no_rate_avi(tree / "videos" / "rate.avi", rate)
+    argv = predict(tree, video) if command == "predict" else monitor_argv(tree, str(video))
+    before = md5_tree(tree)
+    code, err = run_case(argv, capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.strip() == f"timid {command}: error: {video}: {words}; pass --fps with the right one"
+    assert md5_tree(tree) == before
+    code, err = run_case(argv + ["--fps", "8"], capsys)  # the override
+    assert code == 0, err
+
+
+@pytest.mark.parametrize("stream", [b"\0" * (32 * 32 * 3 * 20 + 100), b"garbage, not frames\n" * 7],
+                         ids=["ends-inside-a-frame", "garbage"])
+def test_monitor_of_a_broken_stream_exits_2_after_its_summary(stream, tree, capsys, monkeypatch):
+    import io
+
+    monkeypatch.setattr("sys.stdin", type("Stdin", (), {"buffer": io.BytesIO(stream)})())
+    code = main(monitor_argv(tree, "-", "--size", "32x32"))
+    out = capsys.readouterr().out
+    assert code == 2 and "stdin: source broke: stdin: the stream ended inside a frame" in out, out
+
+
+def test_monitor_refuses_a_huge_frame_size_before_allocating(tree, capsys):
+    code, err = run_case(monitor_argv(tree, "-", "--size", "100000x100000"), capsys)
+    assert code == 2 and err.strip() == ("timid monitor: error: --size 100000x100000: frames larger "
+                                         "than 16384x16384 are not video frames"), err
+
+
+def test_ctrl_c_during_extract_says_what_was_kept_and_how_to_resume(tree, capsys, monkeypatch):
+    import signal
+
+    from timid.features import cache
+    from timid.manifest import Episode, Manifest, save_manifest
+
+    data = tree / "data"
+    episodes = [Episode(id=f"e{i}", task="mutex", layout=0, domain="sim", label=0, split="train",
+                        n_frames=32, fps=8, views=("top",)) for i in range(3)]
+    save_manifest(Manifest(name="clip", config={}, episodes=episodes), data)
+    for ep in episodes:
+        paths.video_path("clip", ep.id, "top", data).parent.mkdir(parents=True, exist_ok=True)
+        write_mp4(paths.video_path("clip", ep.id, "top", data), 32)
+    real_job = cache.extract_video_job
+
+    def job_then_ctrl_c(backbone, job):
+        record = real_job(backbone, job)
+        os.kill(os.getpid(), signal.SIGINT)
+        return record
+
+    monkeypatch.setattr(cache, "extract_video_job", job_then_ctrl_c)
+    code, err = run_case(["extract", "--dataset", "clip", "--profile", "tiny", "--no-progress",
+                          "--data-root", str(data)], capsys)
+    assert code == 130, err
+    assert err.strip().splitlines()[-1] == (
+        "timid extract: interrupted: the features of 1 of 3 videos are kept (each written whole); "
+        "run the same command again to extract the other 2")
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_unreadable_test_labels_stop_training_before_the_first_epoch(tree, capsys):
+    path = synth_file(tree, "labels", "test")
+    np.save(path, np.array([0, 1, None], dtype=object), allow_pickle=True)
+    code, err = run_case(train_synth(tree), capsys)
+    assert code == 2 and f"{path}: not a readable .npy array" in err, err
+    assert not (tree / "runs" / "new" / "checkpoints").exists()  # no epoch was run
+
+
+def test_a_data_root_that_is_a_file_is_named(tree, capsys, monkeypatch):
+    monkeypatch.setenv("TIMID_DATA", str(tree / "videos" / "good.mp4"))
+    code, err = run_case(["verify", "--profile", "tiny"], capsys)
+    assert code == 2 and err.strip() == (f"timid verify: error: {tree / 'videos' / 'good.mp4'}: "
+                                         "the data root ($TIMID_DATA) is not a folder"), err
+
+
+def test_a_failed_download_leaves_no_folder(tmp_path, capsys):
+    code, err = run_case(["download", "--source", str(tmp_path / "absent"),
+                          "--data-root", str(tmp_path / "data")], capsys)
+    assert code == 2 and "source folder not found" in err, err
+    assert list(tmp_path.iterdir()) == []

@@ -16,8 +16,10 @@ import torch
 from timid import paths
 from timid.data import (
     FeatureDataset,
+    LoadedVideo,
     VideoDataModule,
     collate_padded,
+    feature_statistics,
     load_training_data,
     manifest_videos,
     uniform_bins,
@@ -120,6 +122,18 @@ def test_features_are_read_once_while_they_fit_and_stay_as_read(tmp_path, monkey
     assert reads.count(items[0].key) == reads.count(items[1].key) == 1
     assert reads.count(items[2].key) == 3  # no room left: read every time
     np.testing.assert_array_equal(dataset[0]["features"].numpy(), items[0].load_features())
+
+
+def test_feature_statistics_are_the_mean_and_std_of_every_segment_and_crop():
+    rng = np.random.default_rng(3)
+    arrays = [rng.normal(5.0, 0.1, size=(2, 7, 4)), rng.normal(5.0, 0.1, size=(2, 3, 4))]
+    arrays[1][:, :, 3] = arrays[0][:, :, 3] = 2.0  # a constant dimension: std floored at 1e-3
+    items = [LoadedVideo(f"v{i}", 0, a.astype(np.float32)) for i, a in enumerate(arrays)]
+    rows = np.concatenate([a.reshape(-1, 4) for a in arrays]).astype(np.float32).astype(np.float64)
+    mean, std = feature_statistics(items)
+    np.testing.assert_allclose(mean, rows.mean(0), rtol=1e-6)
+    np.testing.assert_allclose(std[:3], rows.std(0)[:3], rtol=1e-4)  # ~0.1, not the RMS ~5
+    assert std[3] == np.float32(1e-3) and mean.dtype == std.dtype == np.float32
 
 
 def test_uniform_bins_average_long_videos():
