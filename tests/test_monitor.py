@@ -296,9 +296,9 @@ def test_monitor_raw_frames_on_stdin(checkpoint, video, small_backbone, monkeypa
     monkeypatch.setattr("sys.stdin", type("Stdin", (), {"buffer": io.BytesIO(raw[:-10])})())
     height, width = frames[0].shape[:2]
     assert main(["monitor", "-", "--size", f"{width}x{height}", "--fps", "8", "--task", "mutex",
-                 "--ckpt", str(checkpoint), "--quiet"]) == 0
+                 "--ckpt", str(checkpoint), "--quiet"]) == 2
     summary = capsys.readouterr().out.splitlines()[-1]
-    # the truncated last frame breaks the stream: 3 complete segments, then the summary
+    # the truncated last frame breaks the stream: 3 complete segments, the summary, exit 2
     assert "source broke: stdin: the stream ended inside a frame" in summary
     assert f"{N_FRAMES - 1} frames, 3 segments" in summary
 

@@ -214,8 +214,8 @@ def test_a_download_that_differs_from_the_pinned_checksums_changes_nothing(tmp_p
              files={"a.txt": hashlib.sha256(b"original").hexdigest()})
     with pytest.raises(TimidError, match=r"release/a.txt: the downloaded file's sha256 differs"):
         fetch_release(tmp_path)
-    assert [p.name for p in release_dir(tmp_path).iterdir()] == []
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["release", "release.json"]
+    assert not release_dir(tmp_path).exists()  # no folder left behind
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["release.json"]
 
 
 def test_a_fetched_file_that_changes_later_is_named_on_use(tmp_path):
@@ -243,4 +243,4 @@ def test_failed_download_is_a_clear_error(tmp_path, monkeypatch):
     with pytest.raises(TimidError, match="could not download nereagallego/TIMID-data at revision "
                                          "abc.*--source"):
         fetch_release(tmp_path, revision="abc")
-    assert [p.name for p in tmp_path.iterdir()] == ["release"]
+    assert list(tmp_path.iterdir()) == []  # no release/ folder left behind
