@@ -60,6 +60,13 @@ def check_inside(folder: str | os.PathLike, *parts: str | os.PathLike) -> None:
                              "or delete there (replace the link with a folder)")
 
 
+def check_dataset_folders(dataset: str, root: str | os.PathLike | None = None) -> None:
+    """Refuse a dataset whose ``videos/``, ``labels/`` or ``traces/`` links outside it, before
+    anything there is written or deleted."""
+    base = dataset_dir(dataset, root)
+    check_inside(base, *(base / part for part in ("videos", "labels", "traces")))
+
+
 def video_key(episode: str, view: str) -> str:
     """Name of one video: an episode seen from one camera."""
     return f"{check_name(episode, 'episode')}__{check_name(view, 'view')}"

@@ -59,7 +59,6 @@ def reopen_dataset(name: str, recipe: str, seed: int, root) -> list[str]:
     from timid import paths
     from timid.checks import verify_dataset
     from timid.manifest import load_manifest
-    from timid.sim.driver import check_dataset_folders
 
     try:
         manifest = load_manifest(name, root)
@@ -68,7 +67,6 @@ def reopen_dataset(name: str, recipe: str, seed: int, root) -> list[str]:
     if manifest.seed != seed or manifest.config.get("recipe") != recipe:
         return []
     problems = verify_dataset(manifest, root)
-    check_dataset_folders(name, root)
     for episode in sorted({problem.episode for problem in problems}):
         paths.trace_path(name, episode, root).unlink(missing_ok=True)
     return [str(problem) for problem in problems]
@@ -108,9 +106,12 @@ def run(args) -> int:
     if args.manifest and args.domain == "arm":
         raise TimidError("--manifest: committed recipes are multi-robot datasets; drop --domain arm")
     if args.manifest:
-        from timid.sim.recipes import load_recipe, rebuild
+        from timid.io import read_json
+        from timid.manifest import Manifest
+        from timid.sim.recipes import rebuild, recipe_path
 
-        name = load_recipe(args.manifest)[1].name
+        recipe = recipe_path(args.manifest)
+        name = Manifest.from_json(read_json(recipe), source=str(recipe)).name
     else:
         from timid.sim.arm.config import dataset_name
 
@@ -119,6 +120,7 @@ def run(args) -> int:
             profile = with_tasks(profile, args.tasks)
         name = dataset_name(profile.name) if args.domain == "arm" else profile.name
     with exclusive(dataset_lock(name, args.data_root), f"dataset {name}", args.wait):
+        paths.check_dataset_folders(name, args.data_root)  # before any redo deletes a trace
         if args.manifest:
             manifest = rebuild(args.manifest, root=args.data_root, workers=args.workers,
                                progress=not args.no_progress)

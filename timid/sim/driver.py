@@ -101,13 +101,6 @@ def stale_episodes(name: str, root, key: str) -> list[str]:
     return stale
 
 
-def check_dataset_folders(name: str, root) -> None:
-    """Refuse a dataset whose ``videos/``, ``labels/`` or ``traces/`` links outside it, before
-    anything there is written or deleted."""
-    base = paths.dataset_dir(name, root)
-    paths.check_inside(base, *(base / part for part in DATA_PARTS))
-
-
 def _clear_stale(name: str, root: str, key: str, force: bool) -> None:
     stale = stale_episodes(name, root, key)
     base = paths.dataset_dir(name, root)
@@ -148,7 +141,6 @@ def drive(name: str, jobs: Sequence, run_episode: Callable[..., Episode], config
     A worker takes ``chunk`` consecutive jobs at once.
     """
     root = str(paths.data_root(root))
-    check_dataset_folders(name, root)
     _clear_stale(name, root, key, force)
     base = paths.dataset_dir(name, root)
     check_writable(base)

@@ -38,15 +38,11 @@ def write_recipe(manifest: Manifest, path: str | Path, note: str = "") -> Path:
     return Path(path)
 
 
-def load_recipe(recipe: str) -> tuple[Path, Manifest]:
-    """The recipe's file and its manifest (every name in it checked)."""
-    path = recipe_path(recipe)
-    return path, Manifest.from_json(read_json(path), source=str(path))
-
-
 def rebuild(recipe: str, root=None, workers: int | None = None, progress: bool = True) -> Manifest:
     """Generate the dataset a recipe describes and verify its checksums (TimidError on mismatch)."""
-    path, expected = load_recipe(recipe)
+    path = recipe_path(recipe)
+    data = read_json(path)
+    expected = Manifest.from_json(data, source=str(path))
     config = expected.config
     if "dataset" not in config or "profile" not in config:
         raise TimidError(f"{path}: recipe has no config.profile / config.dataset")
