@@ -131,6 +131,14 @@ PROFILES: dict[str, Profile] = {
         # 24 test executions per task as the paper profile's 26 per layout and task give, rendered
         # and read at 160 px instead of 224 (half the pixels) to keep within the time budget.
         dataset=DatasetConfig(image_size=160),
+        # The feature sweep (book/tables/features_default.csv, validation split only: python -m
+        # timid.experiments.pooling) finds EfficientNet-Lite0's stride-16 map on a 5 x 5 grid
+        # (backbone efficientnet_lite0_grid) the best candidate by its weakest perception probe
+        # and the global head average (this backbone) behind on "both at once"; but TIMID on the
+        # grid's 2800 dimensions overfits: on validation (mutex, 2 seeds) its lowest video BCE is
+        # 0.68-0.75 and best video ROC-AUC 0.66-0.76 (0.68 and 0.58-0.69 with a PCA to 32 fitted
+        # on the training split) against 0.64 and 0.72 for this backbone in the sweep below, so
+        # the default keeps the global recipe until a model rung on the grid beats it (ch. 10).
         features=FeatureConfig(input_size=160),
         # Chosen on validation only: `timid sweep --tasks mutex ordering --variants full
         # --grid lr=5e-5,2e-4 dropout=0.2,0.5 --seeds 0 1 2` on the default dataset
