@@ -1,13 +1,14 @@
 """TIMID's causal mode: offline (masked) against the network re-run on every prefix, online against both.
 
 The references run the ordinary network (no causal code) on each prefix ``0..t`` and keep step
-``t``. With a per-step LayerNorm that is the causal mode itself: over a prefix, the newest step's
-global attention sees exactly what its causal one sees. With the release's joint normalisation the
-earlier steps of a re-run prefix see their own future inside it, so there the reference is the
-re-run of the network whose global stream has weight 0 (``alpha = -inf``). The release's
-temporal-only head reads the last 9 steps, which a re-run normalises again with the newest
-statistics while the causal mode keeps each step as it came: that variant is checked against the
-stream and for ignoring the future.
+``t``. With per-step normalisations that is the causal mode itself: over a prefix, the newest
+step's global attention sees exactly what its causal one sees. With the release's normalisations
+over time the earlier steps of a re-run prefix see their own future inside it, so there the
+reference is the re-run of the network whose global stream has weight 0 (``alpha = -inf``). Where
+a layer after the context's L2 normalisation over time reads earlier steps (the semantic block's
+joint normalisation, the temporal-only head), a re-run normalises those steps again with the
+newest norms while the causal mode keeps each step as it came: those variants are checked against
+the stream and for ignoring the future.
 """
 
 from __future__ import annotations
@@ -56,9 +57,9 @@ def inputs():
     return torch.randn(3, STEPS, DIM, generator=gen), torch.randn(2, TEXT, generator=gen)
 
 
-PER_STEP_NORM = [v for v in VARIANTS if not config(v).joint_norm]
-KEEPS_STEPS_AS_THEY_CAME = [v for v in VARIANTS if config(v).joint_norm and config(v).head_kernel
-                            and config(v).blocks == "temporal_only"]
+PER_STEP_NORM = [v for v in VARIANTS if not (config(v).joint_norm or config(v).context_norm)]
+KEEPS_STEPS_AS_THEY_CAME = [v for v in VARIANTS if config(v).context_norm
+                            and config(v).blocks != "semantic_only"]
 
 
 @pytest.mark.parametrize("variant", PER_STEP_NORM)
@@ -136,11 +137,13 @@ def test_module_stream_standardises_and_fuses_crops_as_scoring_does():
     stream = module.causal_stream()
     np.testing.assert_allclose([stream.push(features[:, t]) for t in range(9)], offline,
                                rtol=1e-5, atol=1e-6)
-    # by hand: the mean over crops of the sigmoid of the causal network on standardised input
+    # by hand, as the authors' test fuses crops: the sigmoid of the crops' mean logit of the
+    # causal network on standardised input (not the mean of the crops' sigmoids)
     with torch.no_grad():
         x = (torch.as_tensor(features) - torch.as_tensor(stats[0])) / torch.as_tensor(stats[1])
-        logits = module.model(x, torch.full((2,), 9), module.prompts, causal=True).logits
-    np.testing.assert_allclose(offline, torch.sigmoid(logits).mean(0).numpy(), rtol=1e-6)
+        logits = module.model(x, torch.full((2,), 9), module.prompts, causal=True).logits.numpy()
+    np.testing.assert_allclose(offline, 1 / (1 + np.exp(-logits.mean(0))), rtol=1e-6)
+    assert np.abs(offline - (1 / (1 + np.exp(-logits))).mean(0)).max() > 1e-5
     # the interface's default, a re-run on every prefix, gives the same for this per-step-norm model
     np.testing.assert_allclose(MistakeModel.score_causal(module, video), offline, rtol=1e-5,
                                atol=1e-6)

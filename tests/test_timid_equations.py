@@ -70,13 +70,15 @@ def gelu(x):
 
 
 def power_l2(c):
-    """Release: sign(c) sqrt(|c|), then unit L2 norm per step."""
-    c = np.sign(c) * np.sqrt(np.abs(c) + 1e-8)
-    return c / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), 1e-12)
+    """Release (``src/layers.py``): ``sqrt(relu(c)) - sqrt(relu(-c))``, then ``F.normalize``'s
+    default ``dim=1`` of a ``(B, T, C)`` context: each channel unit-norm over the steps."""
+    c = np.sqrt(np.maximum(c, 0)) - np.sqrt(np.maximum(-c, 0))
+    return c / np.maximum(np.linalg.norm(c, axis=0, keepdims=True), 1e-12)
 
 
 def joint_norm(z):
-    """Release: one normalisation over all steps and channels of the video, no affine."""
+    """Release (``src/model.py``): ``F.layer_norm(x, x.size()[1:])``, over all steps and
+    channels of the video, no affine."""
     return (z - z.mean()) / np.sqrt(z.var() + 1e-5)
 
 
@@ -108,9 +110,9 @@ def temporal_context(w, x, heads, release, prior=True, causal=True):
     context = np.concatenate(fused, -1)
     if release:
         context = power_l2(context)
-    z = x + linear(w, "temporal.merge", context)
-    z = joint_norm(z) if release else layer_norm(w, "temporal.norm", z)
-    return linear(w, "temporal.project.3", gelu(linear(w, "temporal.project.0", z)))
+    z = layer_norm(w, "temporal.norm", x + linear(w, "temporal.merge", context))  # per step
+    z = linear(w, "temporal.project.3", gelu(linear(w, "temporal.project.0", z)))
+    return gelu(z) if release else z  # the release: GELU (and dropout) after linear2 too
 
 
 def reference_logits(model, features, prompts, variant="full", heads=1):
@@ -132,7 +134,8 @@ def reference_logits(model, features, prompts, variant="full", heads=1):
     q = linear(w, "semantic.q", z)
     k, v = linear(w, "semantic.k", prompts), linear(w, "semantic.v", prompts)
     context = softmax(q @ k.T / math.sqrt(q.shape[-1])) @ v
-    z = layer_norm(w, "semantic.norm", context + q)  # Z_sem = LayerNorm(Context + Q)
+    # Z_sem = LayerNorm(Context + Q); the release's over the whole video
+    z = joint_norm(context + q) if release else layer_norm(w, "semantic.norm", context + q)
     return linear(w, "classifier", z)[:, 0]
 
 
@@ -169,6 +172,7 @@ def test_each_term_of_the_equations_matters_on_this_input():
     no_pe = reference_logits(model, features - positional_encoding(3, D), prompts)
     assert np.abs(want - no_pe).max() > 1e-2
     assert RELEASE["prior_sign"] == -1 and RELEASE["context_norm"] and RELEASE["joint_norm"]
+    assert RELEASE["output_gelu"] and RELEASE["head_kernel"] == 3
     for switched_off in ("no_prior", "no_causal"):  # the full model's weights without that term
         assert np.abs(want - reference_logits(model, features, prompts, switched_off)).max() > 1e-3
     with torch.no_grad():

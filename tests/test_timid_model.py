@@ -10,7 +10,7 @@ import torch
 from torch import nn
 
 from timid.models.timid.config import VARIANTS, TIMIDConfig, variant_config
-from timid.models.timid.torch_model import TIMID, joint_layer_norm, power_l2_normalise, sinusoidal_encoding, valid_mask
+from timid.models.timid.torch_model import TIMID, joint_layer_norm, power_l2_over_time, sinusoidal_encoding, valid_mask
 
 
 def make(variant="full", **kwargs):
@@ -156,11 +156,26 @@ def test_release_prior_sign_matches_numpy():
     np.testing.assert_allclose(paper, np.exp(-np.abs(0.5 * d + 3.0)), rtol=1e-6)
 
 
-def test_power_l2_normalisation_matches_numpy():
-    x = np.array([[4.0, -9.0, 0.0], [1.0, 1.0, -1.0]])
-    powered = np.sign(x) * np.sqrt(np.abs(x))
-    expected = powered / np.linalg.norm(powered, axis=-1, keepdims=True)
-    np.testing.assert_allclose(power_l2_normalise(torch.tensor(x)).numpy(), expected, atol=1e-6)
+def test_power_l2_normalisation_runs_over_time_as_the_release_does():
+    # src/layers.py: sqrt(relu(c)) - sqrt(relu(-c)), then F.normalize(c) with its default dim=1,
+    # on a (B, T, C) context: each channel unit-norm over the (valid) steps
+    x = np.array([[[4.0, -9.0, 0.0], [1.0, 1.0, -1.0], [-16.0, 0.25, 9.0]],
+                  [[1.0, 2.0, 3.0], [-4.0, 0.0, 1.0], [50.0, -50.0, 50.0]]])
+    lengths = torch.tensor([3, 2])
+
+    def release(c):
+        c = np.sqrt(np.maximum(c, 0)) - np.sqrt(np.maximum(-c, 0))
+        return c / np.maximum(np.linalg.norm(c, axis=0, keepdims=True), 1e-12)
+
+    got = power_l2_over_time(torch.tensor(x), valid_mask(lengths, 3)).numpy()
+    causal = power_l2_over_time(torch.tensor(x), valid_mask(lengths, 3), causal=True).numpy()
+    for b, n in enumerate((3, 2)):
+        np.testing.assert_allclose(got[b, :n], release(x[b, :n]), atol=1e-6)
+        for t in range(n):  # causal: step t as the release normalises the prefix 0..t
+            np.testing.assert_allclose(causal[b, t], release(x[b, :t + 1])[-1], atol=1e-6)
+        assert np.all(got[b, n:] == 0) and np.all(causal[b, n:] == 0)
+    per_step = release(x[0].T).T  # the normalisation this replaces: each step unit-norm
+    assert np.abs(got[0] - per_step).max() > 0.1
 
 
 def test_joint_layer_norm_over_valid_steps_and_channels_matches_numpy():
@@ -175,27 +190,85 @@ def test_joint_layer_norm_over_valid_steps_and_channels_matches_numpy():
         assert np.all(out[b, n:] == 0)
 
 
-def test_release_cross_attention_width_dropout_and_initialisation():
+def test_release_cross_attention_width_dropout_and_norms():
     model = make("release")
     assert model.semantic.q.out_features == 512 and model.classifier.in_features == 512
-    assert sum(isinstance(m, nn.Dropout) for m in model.modules()) == 1  # in the projection only
-    assert model.temporal.norm is None
-    for layer in (m for m in model.modules() if isinstance(m, nn.Linear)):
-        bound = np.sqrt(6 / (layer.in_features + layer.out_features))
-        assert layer.weight.abs().max().item() <= bound + 1e-6
-        assert torch.all(layer.bias == 0)
+    # src/modules.py: dropout1(gelu(linear1(x))), dropout2(gelu(linear2(x))), and no other dropout
+    assert [type(m) for m in model.temporal.project] == [nn.Linear, nn.GELU, nn.Dropout] * 2
+    assert sum(isinstance(m, nn.Dropout) for m in model.modules()) == 2
+    assert model.temporal.project[2].p == model.temporal.project[5].p == 0.2
+    # a per-step LayerNorm in the temporal block, the joint one in the semantic block
+    assert isinstance(model.temporal.norm, nn.LayerNorm) and model.semantic.norm is None
     paper = make("full")
-    assert sum(isinstance(m, nn.Dropout) for m in paper.modules()) > 1
+    assert sum(isinstance(m, nn.Dropout) for m in paper.modules()) > 2
+    assert isinstance(paper.temporal.project[-1], nn.Linear)
+    assert isinstance(paper.semantic.norm, nn.LayerNorm)
+
+
+def test_release_semantic_block_normalises_over_the_whole_video_as_the_release_does():
+    # src/model.py: F.layer_norm(context + Q, context.size()[1:]), over the steps and channels
+    model = make("release")
+    z, prompts = torch.randn(2, 5, 10), torch.randn(2, 6)
+    mask = valid_mask(torch.tensor([5, 3]), 5)
+    with torch.no_grad():
+        got = model.semantic(z, prompts, mask).numpy()
+        q = model.semantic.q(z).numpy()
+        k, v = model.semantic.k(prompts).numpy(), model.semantic.v(prompts).numpy()
+    energy = q @ k.T / np.sqrt(512)
+    weights = np.exp(energy - energy.max(-1, keepdims=True))
+    residual = weights / weights.sum(-1, keepdims=True) @ v + q
+    for b, n in enumerate((5, 3)):
+        valid = residual[b, :n]
+        np.testing.assert_allclose(got[b, :n], (valid - valid.mean()) / np.sqrt(valid.var() + 1e-5),
+                                   rtol=1e-4, atol=1e-5)
+
+
+def xavier_bound(fan_in, fan_out):
+    return np.sqrt(6 / (fan_in + fan_out))
+
+
+def test_release_xavier_reaches_only_the_layers_built_before_its_apply_and_no_bias():
+    # src/model.py: XEncoder (q, k, v, o of the temporal context, linear1, linear2) and the Conv1d
+    # classifier exist when self.apply(weight_init) runs; the cross-attention, out_proj and the
+    # semantic-only linear map are built after it; weight_init leaves every bias alone
+    torch.manual_seed(0)
+    width, hidden, out = 96, 32, 40
+    config = TIMIDConfig(feature_dim=width, text_dim=24, hidden_dim=hidden, out_dim=out)
+
+    def spread(weight, fan_in, fan_out):
+        """The weights' std over the Xavier-uniform std, bound / sqrt(3)."""
+        return weight.detach().numpy().std() / (xavier_bound(fan_in, fan_out) / np.sqrt(3))
+
+    full = TIMID(variant_config("release", config))
+    temporal = full.temporal
+    for chunk in temporal.qkv.weight.chunk(3):  # Q, K, V: each its own (hidden x width) layer
+        assert abs(spread(chunk, width, hidden) - 1) < 0.08
+    for layer in (temporal.merge, temporal.project[0], temporal.project[3]):
+        assert abs(spread(layer.weight, layer.in_features, layer.out_features) - 1) < 0.08
+    default_init = [full.semantic.q, full.semantic.k, full.semantic.v, full.classifier]
+    for layer in default_init:  # PyTorch's kaiming_uniform(a=sqrt(5)): bound 1 / sqrt(fan_in)
+        bound = 1 / np.sqrt(layer.in_features)
+        assert layer.weight.abs().max().item() <= bound
+        assert abs(layer.weight.detach().numpy().std() / (bound / np.sqrt(3)) - 1) < 0.15
+    # the default bias, uniform(-1 / sqrt(fan_in), 1 / sqrt(fan_in)): |b| sqrt(fan_in) has mean 1/2
+    scaled = np.concatenate([layer.bias.detach().numpy() * np.sqrt(layer.in_features)
+                             for layer in full.modules() if isinstance(layer, nn.Linear)])
+    assert np.abs(scaled).max() <= 1 and abs(np.abs(scaled).mean() - 0.5) < 0.05
+    head = TIMID(variant_config("release_temporal_only", config)).classifier.conv
+    assert abs(spread(head.weight, out * 3, 3) - 1) < 0.15 and head.bias.item() != 0
+    semantic_only = TIMID(variant_config("release_semantic_only", config)).linear_time
+    bound = 1 / np.sqrt(width)
+    assert semantic_only.weight.abs().max().item() <= bound
 
 
 def test_release_temporal_only_head_is_a_causal_convolution():
     model = make("release_temporal_only")
     head = model.classifier
-    assert isinstance(head.conv, nn.Conv1d) and head.kernel == 9
+    assert isinstance(head.conv, nn.Conv1d) and head.kernel == 3  # the release's t_step
     z = torch.randn(1, 12, 10)
-    weight, bias = head.conv.weight.detach().numpy()[0], head.conv.bias.item()  # (10, 9)
-    padded = np.concatenate([np.zeros((8, 10)), z[0].numpy()])
-    expected = [np.sum(padded[t:t + 9].T * weight) + bias for t in range(12)]
+    weight, bias = head.conv.weight.detach().numpy()[0], head.conv.bias.item()  # (10, 3)
+    padded = np.concatenate([np.zeros((2, 10)), z[0].numpy()])
+    expected = [np.sum(padded[t:t + 3].T * weight) + bias for t in range(12)]
     np.testing.assert_allclose(head(z)[0, :, 0].detach().numpy(), expected, rtol=1e-5, atol=1e-5)
 
 
@@ -264,13 +337,14 @@ def test_causal_joint_norm_by_hand_on_one_channel():
 
 
 def test_the_stream_normalises_a_constant_step_to_zero_as_the_causal_mode_does():
-    # with the merge switched off, the block's input minus the positional encoding reaches the
-    # joint normalisation as it is: a video of (1 - PE) is 1 on every channel there
+    # with the queries and values of the semantic block switched off, Context + Q is 0 on every
+    # channel of every step: the joint normalisation sees no variance at all
     model = make("release")
     with torch.no_grad():
-        model.temporal.merge.weight.zero_()
-        model.temporal.merge.bias.zero_()
-    x, prompts = (1 - sinusoidal_encoding(6, 12))[None], torch.randn(2, 6)
+        for layer in (model.semantic.q, model.semantic.v):
+            layer.weight.zero_()
+            layer.bias.zero_()
+    x, prompts = torch.randn(1, 6, 12), torch.randn(2, 6)
     with torch.no_grad():
         _, causal, online = run_everywhere(model, x, torch.tensor([6]), prompts)
     assert torch.isfinite(online).all()

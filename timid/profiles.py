@@ -151,8 +151,12 @@ PROFILES: dict[str, Profile] = {
         # LSTM-AE 17), probe 17 (13): 8.7 min at that load, 659 CPU-s, ~5.5-6 min on two free
         # cores. 18 test episodes (9 a class) at the robot default's test_fraction.
         arm=ArmConfig(episodes=60, fps=8, test_fraction=0.3),
-        # The release's batches of 128 videos give ~13 steps an epoch on UCF-Crime's 1610
-        # training videos; on our ~120, batches of 16 keep ~8 (one batch of 128 would give 1).
+        # PEL4VAD's source lists every crop file of every video as a sample: UCF-Crime's 1610
+        # training videos x 10 crops = 16,100 samples, 126 batches of 128 an epoch. Here an epoch
+        # is one pass over the videos (one random crop each, data.py), as for every model; our
+        # 132 training videos a task (one crop each): batches of 16 keep several steps an epoch,
+        # 9 (one batch of 128 would give 1; the source's 126 would take batches of about one
+        # video). The release variant has TIMID's authors' batches of 12 (11 steps).
         pel4vad=PEL4VADSettings(batch_size=16),
         # two single-threaded trainings at once: ~2x the cells per hour of one on both cores;
         # the ablations on ordering only, the task whose mistakes are about order; of the

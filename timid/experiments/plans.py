@@ -4,7 +4,9 @@ Chapters 04 (sim-to-shifted, zero-shot) and 06 (baselines) share one grid: every
 registered model, trained on the simulated training split and tested on both
 test domains. Chapter 06 adds the models of the paper's Table I on the simulated
 robot-arm dataset (:func:`arm`), our stand-in for its Bridge block. Chapter 05
-adds TIMID's ablation variants and the shuffled-time control. A model that cannot
+adds TIMID's ablation variants, the ``release`` rows (TIMID and PEL4VAD as the
+authors' code runs them, beside their defaults: :func:`releases`) and the
+shuffled-time control. A model that cannot
 run here (no weights) is not in a grid; it comes back as a *not measured* row with
 its reason. Seeds: the profile's ``experiments.seeds``.
 """
@@ -41,13 +43,17 @@ def seeds(profile: str) -> list[int]:
     return list(range(get_profile(profile).experiments.seeds))
 
 
-#: Models shown in the comparison by one variant only (the others are their own ablations).
-MAIN_VARIANT = {"timid": "full", "timid_pseudo": "mixed"}
+#: Models shown in the comparison by one variant only (the others are their own ablations;
+#: PEL4VAD's ``release`` stands beside its default in chapter 05, :func:`releases`).
+MAIN_VARIANT = {"timid": "full", "timid_pseudo": "mixed", "pel4vad": "default"}
+
+#: (model, its default, its variant as the authors' code runs it): chapter 05's release rows.
+RELEASES = (("timid", "full", "release"), ("pel4vad", "default", "release"))
 
 
 def main_variants(model: str, variants: tuple[str, ...]) -> tuple[str, ...]:
     """The rows of a model in the model comparison: TIMID's full model, the normal-only
-    TIMID's mixed synthesis, every variant of the other models."""
+    TIMID's mixed synthesis, PEL4VAD's default, every variant of the other models."""
     return (MAIN_VARIANT[model],) if model in MAIN_VARIANT else variants
 
 
@@ -103,6 +109,14 @@ def ablation(profile: str) -> list[Cell]:
     if unknown:
         raise ValueError(f"ABLATIONS names variants TIMID does not register: {', '.join(unknown)}")
     return grid([profile], [("timid", v) for v in ABLATIONS], ablation_tasks(profile), seeds(profile))
+
+
+def releases(profile: str) -> list[Cell]:
+    """Chapter 05 and the results page: each model of :data:`RELEASES` by its default and its
+    ``release`` variant, on the ablation tasks and seeds (the same data and seeds)."""
+    pairs = [(model, variant) for model, default, release in RELEASES
+             for variant in (default, release)]
+    return grid([profile], pairs, ablation_tasks(profile), seeds(profile))
 
 
 def shuffled(profile: str) -> list[Cell]:

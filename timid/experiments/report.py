@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import pandas as pd
 
-from timid.experiments.stats import mean_std, verdict, versus_chance
+from timid.experiments.stats import mean_std, pivot, verdict, versus_chance
+
+#: The columns of :func:`release_table`.
+RELEASE_COLUMNS = {"AP": "AP (%)", "AR": "AR (%)", "F1": "F1 (%)", "pr_auc": "PR-AUC (%)",
+                   "roc_auc": "ROC-AUC (%)"}
 
 
 def versus(summary: pd.DataFrame, reference: tuple[str, str], metric: str = "F1",
@@ -36,6 +40,28 @@ def versus(summary: pd.DataFrame, reference: tuple[str, str], metric: str = "F1"
                 "verdict": verdict(ref, other, higher_is_better),
             })
     return pd.DataFrame(out)
+
+
+def release_table(summary: pd.DataFrame, releases, dataset: str,
+                  domain: str = "sim") -> pd.DataFrame:
+    """Each ``(model, default, variant)`` of ``releases``: both rows of every task of ``dataset``
+    (:data:`RELEASE_COLUMNS`, mean ± std, and the seeds)."""
+    pairs = {(model, v) for model, default, variant in releases for v in (default, variant)}
+    rows = summary[(summary["dataset"] == dataset) & (summary["domain"] == domain)
+                   & [pair in pairs for pair in zip(summary["model"], summary["variant"])]]
+    return pivot(rows, ["task", "model", "variant"], RELEASE_COLUMNS)
+
+
+def releases_against_defaults(summary: pd.DataFrame, releases, metric: str = "F1",
+                              domain: str = "sim", dataset: str | None = None) -> pd.DataFrame:
+    """Per task, each ``(model, default, variant)`` of ``releases``: the variant against the
+    default (the columns of :func:`versus`, the variant's ``mean ± std`` as ``release``)."""
+    parts = [versus(summary[(summary["model"] == model)
+                            & summary["variant"].isin([default, variant])],
+                    (model, variant), metric, domain, dataset=dataset)
+             .rename(columns={f"{model}/{variant}": "release"})
+             for model, default, variant in releases]
+    return pd.concat(parts, ignore_index=True)
 
 
 def bullets(verdicts: pd.DataFrame, what: str) -> str:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from timid.errors import TimidError
+from timid.models.pel4vad.config import VARIANTS as PEL4VAD_VARIANTS
 from timid.models.qwen_vl.config import VARIANTS as QWEN_VARIANTS
 from timid.models.timid.config import VARIANTS as TIMID_VARIANTS
 from timid.models.timid_pseudo.config import VARIANTS as PSEUDO_VARIANTS
@@ -77,7 +78,7 @@ register("timid", "timid.models.timid.lightning_model:TIMIDModule", TIMID_VARIAN
          "TIMID (the paper's model), weakly supervised with video labels")
 register("lstm_ae", "timid.models.lstm_ae.lightning_model:LSTMAEModule",
          summary="LSTM auto-encoder (the paper's baseline i), one-class: normal videos only")
-register("pel4vad", "timid.models.pel4vad.lightning_model:PEL4VADModule",
+register("pel4vad", "timid.models.pel4vad.lightning_model:PEL4VADModule", PEL4VAD_VARIANTS,
          summary="PEL4VAD (Pu et al. 2024, baseline iv), weakly supervised with video labels")
 register("qwen2_5_vl", "timid.models.qwen_vl.lightning_model:QwenVLModule", QWEN_VARIANTS,
          "Qwen2.5-VL (baselines ii, iii): zero-shot, or LoRA-fine-tuned on video labels")

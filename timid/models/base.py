@@ -268,11 +268,12 @@ class MistakeModel(L.LightningModule):
         return losses["loss"]
 
     @staticmethod
-    def adam_cosine(parameters, lr: float, epochs: int) -> dict[str, Any]:
-        """Adam at ``lr`` (fused: one kernel per step instead of several per tensor),
-        cosine schedule over ``epochs`` (a Lightning optimiser config)."""
+    def adam_cosine(parameters, lr: float, period: int) -> dict[str, Any]:
+        """Adam at ``lr`` (fused: one kernel per step instead of several per tensor), cosine
+        schedule of ``period`` epochs, stepped each epoch (a Lightning optimiser config):
+        ``lr_e = lr (1 + cos(pi e / period)) / 2``."""
         optimizer = torch.optim.Adam(parameters, lr=lr, fused=True)
-        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=max(1, epochs))
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=max(1, period))
         return {"optimizer": optimizer, "lr_scheduler": schedule}
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:

@@ -6,8 +6,10 @@ prompt features, so "in the same conditions as ours"): loss
 :func:`~.torch_model.prompt_alignment_loss`), Adam with a cosine schedule.
 Validation logs the MIL BCE of the crop-averaged probabilities as ``val/bce``
 and the video-level ROC-AUC, which choose the checkpoint as TIMID's do (``select``);
-test-time scores are the crop-averaged probabilities, smoothed
-(:func:`~.torch_model.smooth_scores`) as the release does.
+test-time scores are the crop-averaged probabilities (the release's test averages
+its crops' sigmoid outputs), smoothed as configured (:func:`~.torch_model.smooth_scores`;
+the release smooths at inference, the ``release`` variant not at all). Variants:
+:func:`~.config.variant_settings`.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import torch
 
 from timid.data import TrainingData, feature_statistics
 from timid.models.base import MistakeModel, settings_fields
-from timid.models.pel4vad.config import PEL4VADConfig, PEL4VADNetwork, PEL4VADSettings
+from timid.models.pel4vad.config import PEL4VADConfig, PEL4VADNetwork, PEL4VADSettings, variant_settings
 from timid.models.pel4vad.torch_model import PEL4VAD, mil_bce, prompt_alignment_loss, smooth_scores
 from timid.models.timid.config import SELECTIONS
 
@@ -56,6 +58,7 @@ class PEL4VADModule(MistakeModel):
     @classmethod
     def from_data(cls, data: TrainingData, settings: PEL4VADSettings,
                   variant: str) -> PEL4VADModule:
+        settings = variant_settings(variant, settings, data.task)
         config = PEL4VADConfig(data.feature_dim, int(data.prompts.shape[1]),
                                **settings_fields(settings, PEL4VADNetwork))
         return cls(config, settings, task=data.task, dataset=data.dataset, variant=variant,
@@ -87,4 +90,4 @@ class PEL4VADModule(MistakeModel):
         return mil_bce(probabilities, lengths, labels)
 
     def configure_optimizers(self):
-        return self.adam_cosine(self.parameters(), self.recipe.lr, self.recipe.epochs)
+        return self.adam_cosine(self.parameters(), self.recipe.lr, self.recipe.schedule_period)

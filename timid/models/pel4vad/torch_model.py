@@ -7,7 +7,7 @@ labels. Top to bottom:
 
 * **Temporal context aggregation (TCA).** Self-attention over the segments with
   a distance adjacency added to the energies,
-  ``E = Q K^T / sqrt(D) + G``, ``G_ij = exp(-|w (i-j)^2 - b|)`` (``w``, ``b``
+  ``E = Q K^T / sqrt(d_k) + G`` (``d_k`` the hidden width), ``G_ij = exp(-|w (i-j)^2 - b|)`` (``w``, ``b``
   learnable, initialised to ``gamma``, ``bias``); a global stream ``softmax(E) V``
   and a local one whose keys are limited to a window of ``window`` steps around
   the query, fused by ``sigmoid(alpha)``; then (``power_norm``) the power
@@ -22,8 +22,10 @@ labels. Top to bottom:
 * **Prompt-enhanced learning** (:func:`prompt_alignment_loss`). From the
   segment probabilities ``p``, anomaly and normal attention over time
   ``a = L1norm(exp(s p) - 1)`` and ``n = L1norm(exp(s (1 - p)) - 1)`` (``s = 10``)
-  pool each video into a normal-focused feature (every video) and an
-  anomaly-focused one (mistake videos); their cosine similarities to the text
+  pool each video's features: a normal video gives its anomaly-pooled feature,
+  of the normal class (the release's ``get_cas`` pools every video's foreground with
+  ``a``); a mistake video its anomaly-pooled feature, of the mistake class, and its
+  normal-pooled one, of the normal class. Their cosine similarities to the text
   features of their classes, times a learnable ``logit_scale`` (initialised to
   ``1 / temperature``), are pulled by a KL divergence towards the same-class
   targets (the ActionCLIP-style KL term of the paper). Here the classes are the
@@ -40,12 +42,14 @@ What we had to choose: the release's sizes are for 1024-d I3D features and
 map (no bias) takes the video features to the text width (an identity when they
 agree). Padding is masked out of attention, normalisation, pooling and the MIL
 top-k (the release pads with zeros and lets them in). The power and L2
-normalisation follow the release as we read it: ``F.normalize`` with its
-default ``dim=1``, which on a ``(B, T, C)`` context normalises each channel over
-time (here over the valid steps). The attention scale is ``1 / sqrt(D)`` (the
-model width), again as we read the release. Defaults are the release's for
-UCF-Crime (hidden 128, out 300, window 9, gamma 0.6, bias 0.2, power norm on,
-kernel 9, dropout 0.1, temperature 0.09, sliding smoothing over 7).
+normalisation follow the release: ``F.normalize`` with its default ``dim=1``,
+which on a ``(B, T, C)`` context normalises each channel over time (here over
+the valid steps). The attention scale is the release's ``1 / sqrt(dim_k)``, the
+hidden width. Weights are Xavier-uniform in every linear and convolution layer
+(the release's ``apply(weight_init)``), biases keep PyTorch's default (its
+``bias.data.fill_`` is commented out). Defaults are the release's for UCF-Crime
+(hidden 128, out 300, window 9, gamma 0.6, bias 0.2, power norm on, kernel 9,
+dropout 0.1, temperature 0.09, sliding smoothing over 7).
 """
 
 from __future__ import annotations
@@ -115,7 +119,7 @@ class TemporalContextAggregation(nn.Module):
         self.o = nn.Linear(hidden, dim)
         self.alpha = nn.Parameter(torch.tensor(0.0))
         self.adjacency = DistanceAdjacency(config.gamma, config.bias)
-        self.scale = 1.0 / math.sqrt(dim)
+        self.scale = 1.0 / math.sqrt(hidden)
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         batch, steps, _ = x.shape
@@ -161,8 +165,6 @@ class PEL4VAD(nn.Module):
         for module in self.modules():
             if isinstance(module, (nn.Linear, nn.Conv1d)):
                 nn.init.xavier_uniform_(module.weight)
-                if module.bias is not None:
-                    nn.init.zeros_(module.bias)
 
     def forward(self, features: torch.Tensor, lengths: torch.Tensor) -> PEL4VADOutput:
         if features.dim() != 3 or features.shape[-1] != self.config.feature_dim:
@@ -208,9 +210,9 @@ def prompt_alignment_loss(model: PEL4VAD, output: PEL4VADOutput, lengths: torch.
     anomaly, normal = attention_pooled_features(output.probabilities, output.video_features,
                                                 lengths)
     mistake = labels.bool()
-    video = torch.cat([normal, anomaly[mistake]])
-    classes = torch.cat([torch.zeros(len(normal), dtype=torch.long, device=labels.device),
-                         torch.ones(int(mistake.sum()), dtype=torch.long, device=labels.device)])
+    video = torch.cat([anomaly, normal[mistake]])  # each video's foreground, a mistake's background
+    classes = torch.cat([mistake.long(),
+                         torch.zeros(int(mistake.sum()), dtype=torch.long, device=labels.device)])
     video = F.normalize(model.to_text(video), dim=-1)
     text = F.normalize(prompts[classes], dim=-1)
     logits = model.logit_scale.exp() * video @ text.T

@@ -3,22 +3,33 @@
 :class:`TIMIDConfig` is every size and switch of the network; a profile sets the
 sizes of :class:`TIMIDNetwork` and the training :class:`Recipe` through
 :class:`TIMIDSettings`, which is made of those two. The paper's text
-gives the defaults; the ``release_*`` fields switch to what the authors' public
-code does where it differs from the text (the ``release`` variants set them all):
+gives the defaults; the switches below follow the authors' public code
+(``src/model.py``, ``src/modules.py``, ``src/layers.py``, ``main.py``) where it
+differs from the text, and the ``release`` variants set them all (:data:`RELEASE`):
 
-* ``context_norm``: power normalisation ``sign(c) sqrt(|c|)`` then L2 normalisation
-  of the fused attention context, per step (as in PEL4VAD's temporal context
-  aggregation, which the authors' code builds on);
+* ``context_norm``: power normalisation ``sign(c) sqrt(|c|)`` of the fused attention
+  context, then an L2 normalisation of each channel over the valid steps (their
+  ``F.normalize`` of a ``(B, T, C)`` tensor, ``dim=1``: over time);
 * ``cross_dim`` 512: the width of the semantic cross-attention (the CLIP text size);
 * ``prior_sign`` -1: their distance prior ``exp(-|gamma d^2 - beta|)`` (the text has ``+ beta``);
-* ``joint_norm``: one LayerNorm over time and channels together (without affine
-  parameters, over the valid steps) instead of a per-step LayerNorm over channels;
+* ``joint_norm``: the semantic block's ``Z_sem`` normalised by one LayerNorm over time
+  and channels together (no affine parameters, over the valid steps) instead of a
+  per-step LayerNorm; the temporal block keeps its per-step LayerNorm either way;
+* ``output_gelu``: GELU and dropout after the temporal block's second projection too;
 * ``extra_dropout`` off: dropout only inside the point-wise projection, none on the
   attention weights, the merged context or the semantic context;
-* ``init`` ``"xavier"``: Xavier-uniform weights and zero biases in every linear and
-  convolution layer;
-* ``head_kernel`` 9: the temporal-only classifier is a causal ``Conv1d`` over the last
-  9 steps instead of a per-step linear layer.
+* ``init`` ``"xavier"``: Xavier-uniform weights in the layers their model builds before
+  its ``apply(weight_init)`` call, the temporal block and the temporal-only causal head;
+  every bias, the semantic block, the classifier of the full model and the linear map
+  of the semantic-only one keep PyTorch's default initialisation;
+* ``head_kernel`` 3 (their ``t_step``): the temporal-only classifier is a causal
+  ``Conv1d`` over the last 3 steps instead of a per-step linear layer;
+* ``dropout`` 0.2, and in the recipe (:data:`RELEASE_RECIPE`) lr 5e-5, batches of 12
+  and a cosine schedule of period 60 epochs (their ``T_max=60`` for a 50-epoch run).
+
+On the Bridge benchmark (``release:bridge``) and on its stand-in here, the simulated
+arm's ``grasp``, their configuration has ``bias`` (our ``beta``) 0.1 and a contrastive
+weight of 1.2 (:data:`BRIDGE`); the release variants take those there.
 
 Two switches serve the book's ablations (chapter 05), not the release: ``prior`` off
 drops the distance prior from the attention energies (``E = QK^T / sqrt(d_k)``), and
@@ -61,6 +72,7 @@ class TIMIDConfig(TIMIDNetwork):
     prior: bool = True  # the distance prior G in the temporal attention energies
     causal: bool = True  # the causal (lower-triangular) attention stream beside the global one
     joint_norm: bool = False
+    output_gelu: bool = False
     extra_dropout: bool = True
     init: str = "default"
     head_kernel: int = 0  # temporal-only head: 0 a linear layer, k > 0 a causal Conv1d of width k
@@ -96,8 +108,11 @@ class Recipe:
     max_seqlen: int = 200
     contrastive_weight: float = 1.0
     select: str = "auc"
+    schedule_period: int | None = None  # the cosine schedule's period in epochs; None: epochs
 
     def __post_init__(self) -> None:
+        if self.schedule_period is not None and self.schedule_period < 1:
+            raise ValueError(f"schedule_period must be at least 1, got {self.schedule_period}")
         if self.select not in SELECTIONS:
             raise ValueError(f"unknown select {self.select!r} (choose from: {', '.join(SELECTIONS)})")
 
@@ -105,14 +120,21 @@ class Recipe:
 @dataclass(frozen=True)
 class TIMIDSettings(Recipe, TIMIDNetwork):
     """TIMID's section of a profile: the variant, the network's sizes and the recipe;
-    defaults follow the authors' release."""
+    the sizes and recipe default to the authors' release but for the cosine schedule,
+    whose period is the number of epochs (theirs: :data:`RELEASE_RECIPE`)."""
 
     variant: str = "full"
 
 
-#: What the authors' public code does where it differs from the paper's text.
-RELEASE = dict(cross_dim=512, context_norm=True, prior_sign=-1, joint_norm=True,
-               extra_dropout=False, init="xavier", head_kernel=9)
+#: What the authors' public code does where it differs from the paper's text: the network.
+RELEASE = dict(cross_dim=512, context_norm=True, prior_sign=-1, joint_norm=True, output_gelu=True,
+               extra_dropout=False, init="xavier", head_kernel=3, dropout=0.2)
+#: ... and the recipe of their training script.
+RELEASE_RECIPE = dict(lr=5e-5, batch_size=12, schedule_period=60)
+#: Their Bridge configuration where it differs from their robot benchmarks': (network, recipe).
+BRIDGE = ({"beta": 0.1}, {"contrastive_weight": 1.2})
+#: The tasks of the Bridge benchmark: the release's, and the simulated arm that stands in for it.
+BRIDGE_TASKS = ("bridge", "grasp")
 
 #: Variant name -> the config fields it sets (the paper's model, its two ablations, each of
 #: them as in the authors' release, and the book's two switches of the temporal block).
@@ -129,8 +151,23 @@ VARIANTS_CONFIG: dict[str, dict] = {
 VARIANTS = tuple(VARIANTS_CONFIG)
 
 
-def variant_config(variant: str, config: TIMIDConfig) -> TIMIDConfig:
-    """``config`` with the fields of ``variant`` set."""
+def is_release(variant: str) -> bool:
+    """Whether ``variant`` is one of the authors' release (:data:`RELEASE`)."""
+    return variant.startswith("release")
+
+
+def variant_config(variant: str, config: TIMIDConfig, task: str = "") -> TIMIDConfig:
+    """``config`` with the fields of ``variant`` set (a release variant on a Bridge task:
+    :data:`BRIDGE`'s too)."""
     if variant not in VARIANTS_CONFIG:
         raise ValueError(f"unknown variant {variant!r} (choose from: {', '.join(VARIANTS)})")
-    return replace(config, **VARIANTS_CONFIG[variant])
+    bridge = BRIDGE[0] if is_release(variant) and task in BRIDGE_TASKS else {}
+    return replace(config, **VARIANTS_CONFIG[variant] | bridge)
+
+
+def variant_recipe(variant: str, recipe: Recipe, task: str = "") -> Recipe:
+    """``recipe`` as ``variant`` trains: a release variant's :data:`RELEASE_RECIPE` (and
+    :data:`BRIDGE`'s on a Bridge task), the others' unchanged."""
+    if not is_release(variant):
+        return recipe
+    return replace(recipe, **RELEASE_RECIPE | (BRIDGE[1] if task in BRIDGE_TASKS else {}))

@@ -1,8 +1,9 @@
 """TIMID's Lightning module: the training recipe around the network of :mod:`.torch_model`.
 
 Trained with video labels only (MIL BCE + contrastive, :mod:`.loss`); Adam with a
-cosine schedule. Validation scores every video as test does (crop probabilities
-averaged, :meth:`~timid.models.base.MistakeModel.fused_scores`), logs the MIL BCE of
+cosine schedule. A video of several crops is scored as the authors' test scores it,
+by the sigmoid of its crops' mean logit (:meth:`TIMIDModule.fused_scores`);
+validation scores every video as test does, logs the MIL BCE of
 those probabilities as ``val/bce`` and the video-level ROC-AUC as ``val/video_auc``
 (:meth:`~timid.models.base.MistakeModel.validation_step`); the checkpoint kept
 is the one of highest ``val/video_auc``, ties to the lower ``val/bce``
@@ -27,7 +28,7 @@ from torch.nn import functional as F
 from timid.data import TrainingData, feature_statistics
 from timid.errors import TimidError
 from timid.models.base import MistakeModel, settings_fields
-from timid.models.timid.config import Recipe, TIMIDConfig, TIMIDNetwork, TIMIDSettings, variant_config
+from timid.models.timid.config import Recipe, TIMIDConfig, TIMIDNetwork, TIMIDSettings, variant_config, variant_recipe
 from timid.models.timid.loss import TIMIDLoss, mil_pool
 from timid.models.timid.torch_model import TIMID
 
@@ -77,11 +78,13 @@ class TIMIDModule(MistakeModel):
     @classmethod
     def from_data(cls, data: TrainingData, settings: TIMIDSettings, variant: str) -> TIMIDModule:
         """The network sizes of ``settings`` go to the :class:`TIMIDConfig` of ``variant``,
-        its recipe fields to the :class:`Recipe`."""
-        config = variant_config(cls.network_variant(variant),
-                                TIMIDConfig(data.feature_dim, int(data.prompts.shape[1]),
-                                            **settings_fields(settings, TIMIDNetwork)))
-        recipe = Recipe(**settings_fields(settings, Recipe))
+        its recipe fields to the :class:`Recipe`; a release variant replaces those the
+        authors' code sets (on the data's task: :func:`~.config.variant_recipe`)."""
+        network = cls.network_variant(variant)
+        config = variant_config(network, TIMIDConfig(data.feature_dim, int(data.prompts.shape[1]),
+                                                     **settings_fields(settings, TIMIDNetwork)),
+                                data.task)
+        recipe = variant_recipe(network, Recipe(**settings_fields(settings, Recipe)), data.task)
         table = data.task_prompts
         return cls(config, recipe, task=data.task, dataset=data.dataset, variant=variant,
                    feature_meta=data.feature_meta,
@@ -122,10 +125,15 @@ class TIMIDModule(MistakeModel):
 
     def crop_scores(self, features: torch.Tensor, lengths: torch.Tensor, task: str = "",
                     causal: bool = False) -> torch.Tensor:
-        """Each crop's segment probabilities ``sigmoid(S)``, read with the prompts of the video's
-        ``task``; :meth:`fused_scores` averages them. ``causal``: TIMID's causal mode, each
-        segment from its past."""
-        return torch.sigmoid(self(features, lengths, self.video_prompts(task), causal=causal).logits)
+        """Each crop's segment logits ``S``, read with the prompts of the video's ``task``.
+        ``causal``: TIMID's causal mode, each segment from its past."""
+        return self(features, lengths, self.video_prompts(task), causal=causal).logits
+
+    def fused_scores(self, features: torch.Tensor, lengths: torch.Tensor, task: str = "",
+                     causal: bool = False) -> torch.Tensor:
+        """Segment probabilities ``(T,)``: the sigmoid of the crops' mean logit, as the
+        authors' test averages the crops' logits before its sigmoid."""
+        return torch.sigmoid(self.crop_scores(features, lengths, task, causal=causal).mean(0))
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
         out = self(batch["features"], batch["lengths"], self.prompts_for(batch.get("tasks")))
@@ -139,7 +147,8 @@ class TIMIDModule(MistakeModel):
         return F.binary_cross_entropy(pooled.clamp(1e-7, 1 - 1e-7), labels.float())
 
     def configure_optimizers(self):
-        return self.adam_cosine(self.parameters(), self.recipe.lr, self.recipe.epochs)
+        return self.adam_cosine(self.parameters(), self.recipe.lr,
+                                self.recipe.schedule_period or self.recipe.epochs)
 
     def score_causal(self, item) -> np.ndarray:
         return self.score_video(item, causal=True)
@@ -151,7 +160,7 @@ class TIMIDModule(MistakeModel):
 
 class TIMIDSegmentStream:
     """``push(vector)``: the next segment's probability from its ``(D,)`` or ``(C, D)``
-    features, standardised and its crops' probabilities averaged as :meth:`TIMIDModule.score_video` does."""
+    features, standardised and its crops fused as :meth:`TIMIDModule.fused_scores` fuses them."""
 
     def __init__(self, module: TIMIDModule, prompts: torch.Tensor) -> None:
         self.module, self.stream = module, module.model.stream(prompts)
@@ -160,5 +169,5 @@ class TIMIDSegmentStream:
     def push(self, vector: np.ndarray) -> float:
         x = torch.as_tensor(np.asarray(vector, dtype=np.float32), device=self.module.device)
         logits = self.stream.push(self.module.standardise(x.reshape(-1, x.shape[-1])))
-        return float(torch.sigmoid(logits[:, None]).mean(0)[0])  # crops fused as in crop_scores
+        return float(torch.sigmoid(logits.mean()))  # the crops' mean logit, as fused_scores
 

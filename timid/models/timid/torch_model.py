@@ -26,10 +26,11 @@ meaningless and set to zero.
 The causal mode (``forward(..., causal=True)``, for monitoring a live video)
 gives each step the output it has from the past and present alone: every
 attention is restricted to keys ``j <= i`` (over the past, the global stream is
-the causal one, so the ``alpha`` mix no longer matters), the release's joint
-normalisation uses the statistics of steps ``0..i`` and a causal head reads the
-earlier steps as they were. :class:`TIMIDStream` computes the same one step at
-a time with the past's keys and values cached, ``O(t)`` a step.
+the causal one, so the ``alpha`` mix no longer matters), the release's
+normalisations over time (of the context, of ``Z_sem``) use steps ``0..i`` and
+the later layers read the earlier steps as they were. :class:`TIMIDStream`
+computes the same one step at a time with the past's keys and values cached,
+``O(t)`` a step.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from torch.nn import functional as F
 from timid.models.timid.config import TIMIDConfig
 
 NORM_EPS = 1e-5  # the joint normalisation's
+L2_EPS = 1e-12  # the smallest norm the L2 normalisation over time divides by (F.normalize's)
 
 
 class TIMIDOutput(NamedTuple):
@@ -69,10 +71,19 @@ def sinusoidal_encoding(steps: int, dim: int, device=None, dtype=torch.float32,
     return encoding.to(dtype)
 
 
-def power_l2_normalise(x: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
-    """``sign(x) sqrt(|x|)``, then unit L2 norm along the last dimension."""
-    x = torch.sign(x) * torch.sqrt(x.abs() + eps)
-    return F.normalize(x, p=2, dim=-1)
+def power_normalise(x: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
+    """``sign(x) sqrt(|x|)`` (``eps`` keeps the gradient finite at 0)."""
+    return torch.sign(x) * torch.sqrt(x.abs() + eps)
+
+
+def power_l2_over_time(x: torch.Tensor, mask: torch.Tensor, causal: bool = False,
+                       eps: float = L2_EPS) -> torch.Tensor:
+    """:func:`power_normalise`, then each channel of ``(B, T, C)`` divided by its L2 norm over
+    the valid steps (``causal``: over the valid steps ``0..t``); zero at padded steps."""
+    x = power_normalise(x) * mask[..., None]
+    squares = x.square()
+    total = squares.cumsum(1) if causal else squares.sum(1, keepdim=True)
+    return x / torch.sqrt(total.clamp(min=eps ** 2))  # clamped before sqrt: finite gradients
 
 
 def joint_layer_norm(x: torch.Tensor, mask: torch.Tensor, eps: float = NORM_EPS,
@@ -119,6 +130,12 @@ class RunningMoments:
         return mean.to(x.dtype), var.to(x.dtype)
 
 
+def join_heads(context: torch.Tensor) -> torch.Tensor:
+    """``(B, heads, T, head_dim)`` -> ``(B, T, hidden)``."""
+    batch, _, steps, _ = context.shape
+    return context.transpose(1, 2).reshape(batch, steps, -1)
+
+
 def optional_dropout(p: float, enabled: bool) -> nn.Module:
     return nn.Dropout(p) if enabled else nn.Identity()
 
@@ -137,12 +154,13 @@ class TemporalContext(nn.Module):
         self.gamma = nn.Parameter(torch.tensor(float(config.gamma))) if config.prior else None
         self.beta = nn.Parameter(torch.tensor(float(config.beta))) if config.prior else None
         self.alpha = nn.Parameter(torch.tensor(0.0)) if config.causal else None
-        self.norm = None if config.joint_norm else nn.LayerNorm(dim)
+        self.norm = nn.LayerNorm(dim)
         self.dropout = optional_dropout(config.dropout, config.extra_dropout)
-        self.project = nn.Sequential(
-            nn.Linear(dim, dim // 2), nn.GELU(), nn.Dropout(config.dropout),
-            nn.Linear(dim // 2, config.out_dim),
-        )
+        layers = [nn.Linear(dim, dim // 2), nn.GELU(), nn.Dropout(config.dropout),
+                  nn.Linear(dim // 2, config.out_dim)]
+        if config.output_gelu:
+            layers += [nn.GELU(), nn.Dropout(config.dropout)]
+        self.project = nn.Sequential(*layers)
 
     def prior(self, steps: int, device, query: int | None = None) -> torch.Tensor:
         """``G_ij = exp(-|gamma (i-j)^2 + s beta|)``, shape ``(T, T)`` (``(1, T)``: the row of
@@ -171,9 +189,10 @@ class TemporalContext(nn.Module):
             if self.config.causal:
                 weight = torch.sigmoid(self.alpha)
                 context = weight * context + (1 - weight) * self._attend(energy, keys & lower, v)
-        z = self.merged(x, context)
-        z = joint_layer_norm(z, mask, causal=causal) if self.norm is None else self.norm(z)
-        return self.project(z)
+        context = join_heads(context)
+        if self.config.context_norm:
+            context = power_l2_over_time(context, mask, causal=causal)
+        return self.project(self.norm(self.merged(x, context)))
 
     def split_heads(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``Q, K, V`` of ``x`` ``(B, T, D)``, each ``(B, heads, T, head_dim)``."""
@@ -182,11 +201,7 @@ class TemporalContext(nn.Module):
                      for t in self.qkv(x).chunk(3, dim=-1))
 
     def merged(self, x: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
-        """``X + merge(context)`` before the normalisation; ``context`` ``(B, heads, T, head_dim)``."""
-        batch, _, steps, _ = context.shape
-        context = context.transpose(1, 2).reshape(batch, steps, -1)
-        if self.config.context_norm:
-            context = power_l2_normalise(context)
+        """``X + merge(context)`` before the LayerNorm; ``context`` ``(B, T, hidden)``."""
         return x + self.dropout(self.merge(context))
 
     def _attend(self, energy: torch.Tensor, allowed: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
@@ -206,14 +221,23 @@ class SemanticAlignment(nn.Module):
         self.q = nn.Linear(config.out_dim, width)
         self.k = nn.Linear(config.text_dim, width)
         self.v = nn.Linear(config.text_dim, width)
-        self.norm = nn.LayerNorm(width)
+        self.norm = None if config.joint_norm else nn.LayerNorm(width)
         self.dropout = optional_dropout(config.dropout, config.extra_dropout)
         self.scale = math.sqrt(width)
 
-    def forward(self, z: torch.Tensor, prompts: torch.Tensor) -> torch.Tensor:
+    def forward(self, z: torch.Tensor, prompts: torch.Tensor, mask: torch.Tensor,
+                causal: bool = False) -> torch.Tensor:
+        """``Z_sem``: per step, or (``joint_norm``) over the valid steps and channels together."""
+        residual = self.residual(z, prompts)
+        if self.norm is None:
+            return joint_layer_norm(residual, mask, causal=causal)
+        return self.norm(residual)
+
+    def residual(self, z: torch.Tensor, prompts: torch.Tensor) -> torch.Tensor:
+        """``Context + Q`` before the normalisation."""
         q, k, v = self.q(z), self.k(prompts), self.v(prompts)
         weights = torch.softmax(q @ k.transpose(-1, -2) / self.scale, dim=-1)
-        return self.norm(self.dropout(weights @ v) + q)
+        return self.dropout(weights @ v) + q
 
 
 class CausalConvHead(nn.Module):
@@ -248,7 +272,7 @@ class TIMID(nn.Module):
             self.semantic = SemanticAlignment(config)
             self.classifier = nn.Linear(config.cross_width, 1)
         if config.init == "xavier":
-            self.apply(xavier_init)
+            xavier_weights(self)
 
     def forward(self, features: torch.Tensor, lengths: torch.Tensor,
                 prompts: torch.Tensor, causal: bool = False) -> TIMIDOutput:
@@ -260,7 +284,7 @@ class TIMID(nn.Module):
         else:
             z = self.temporal(features, mask, causal=causal)
         if self.semantic is not None:
-            z = self.semantic(z, prompts)  # a shared pair broadcasts over the batch
+            z = self.semantic(z, prompts, mask, causal=causal)  # a shared pair broadcasts
         z = z * mask[..., None]
         logits = self.classifier(z).squeeze(-1) * mask
         return TIMIDOutput(logits, z)
@@ -285,13 +309,15 @@ class TIMIDStream:
 
     :meth:`push` takes step ``t``'s (standardised) features ``(B, D)`` and returns
     its logits ``(B,)``, equal to ``forward(..., causal=True)`` at step ``t``: one
-    attention row over ``t + 1`` keys, running moments for the joint normalisation,
-    the last ``k`` inputs of a causal head. Eval mode only (no dropout).
+    attention row over ``t + 1`` keys, running sums of squares for the context's L2
+    normalisation over time, running moments for the joint normalisation, the last
+    ``k`` inputs of a causal head. Eval mode only (no dropout).
     """
 
     def __init__(self, net: TIMID, prompts: torch.Tensor) -> None:
         self.net, self.prompts, self.steps = net, prompts, 0
         self.keys = self.values = self.window = None
+        self.squares = 0.0
         self.moments = RunningMoments()
 
     @torch.no_grad()
@@ -301,7 +327,7 @@ class TIMIDStream:
             raise RuntimeError("TIMIDStream runs the network in eval mode only")
         z = net.linear_time(x) if net.temporal is None else self._temporal(x)
         if net.semantic is not None:
-            z = net.semantic(z[:, None], self.prompts)[:, 0]
+            z = self._semantic(z[:, None])[:, 0]
         self.steps += 1
         if not isinstance(net.classifier, CausalConvHead):
             return net.classifier(z)[:, 0]
@@ -318,13 +344,20 @@ class TIMIDStream:
         keys, values = self.keys[:, :, :t + 1], self.values[:, :, :t + 1]
         energy = q @ keys.transpose(-1, -2) / math.sqrt(block.head_dim) \
             + block.prior(t + 1, x.device, query=t)
-        z = block.merged(x, torch.softmax(energy, dim=-1) @ values)
-        if block.norm is None:
-            mean, var = self.moments.update(z)
-            z = (z - mean) / torch.sqrt(var + NORM_EPS)
-        else:
-            z = block.norm(z)
-        return block.project(z)[:, 0]
+        context = join_heads(torch.softmax(energy, dim=-1) @ values)
+        if block.config.context_norm:
+            context = power_normalise(context)
+            self.squares = self.squares + context.square()
+            context = context / torch.sqrt(self.squares.clamp(min=L2_EPS ** 2))
+        return block.project(block.norm(block.merged(x, context)))[:, 0]
+
+    def _semantic(self, z: torch.Tensor) -> torch.Tensor:
+        semantic = self.net.semantic
+        residual = semantic.residual(z, self.prompts)
+        if semantic.norm is not None:
+            return semantic.norm(residual)
+        mean, var = self.moments.update(residual)
+        return (residual - mean) / torch.sqrt(var + NORM_EPS)
 
     def _cache(self, k: torch.Tensor, v: torch.Tensor) -> None:
         """Append step t's keys and values, doubling the buffers when full."""
@@ -337,9 +370,15 @@ class TIMIDStream:
         self.keys[:, :, t], self.values[:, :, t] = k[:, :, 0], v[:, :, 0]
 
 
-def xavier_init(module: nn.Module) -> None:
-    """Xavier-uniform weights and zero biases for linear and convolution layers."""
-    if isinstance(module, (nn.Linear, nn.Conv1d)):
-        nn.init.xavier_uniform_(module.weight)
-        if module.bias is not None:
-            nn.init.zeros_(module.bias)
+def xavier_weights(net: TIMID) -> None:
+    """Xavier-uniform weights in the layers the release builds before its ``apply(weight_init)``:
+    the temporal block's (``Q``, ``K`` and ``V`` each as the layer of its own it is there) and
+    a causal head; biases and every other layer keep their default initialisation."""
+    with torch.no_grad():
+        if net.temporal is not None:
+            for module in net.temporal.modules():
+                if isinstance(module, nn.Linear):
+                    for block in module.weight.chunk(3 if module is net.temporal.qkv else 1):
+                        nn.init.xavier_uniform_(block)
+        if isinstance(net.classifier, CausalConvHead):
+            nn.init.xavier_uniform_(net.classifier.conv.weight)
