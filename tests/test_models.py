@@ -158,7 +158,8 @@ def test_cli_model_choices_come_from_the_registry(capsys):
 
 
 def test_validation_fuses_crops_as_test_does(tmp_path):
-    """``val/bce`` is the MIL BCE of the mean of the crops' probabilities, as test scores them."""
+    """``val/bce`` is the MIL BCE of the sigmoid of the crops' mean logit, as test scores them
+    (and as the authors' test fuses crops: ``torch.mean(logits, 0)``, then the sigmoid)."""
     make_feature_tree(tmp_path, dim=16, text_dim=8, crops=3)
     result = train("synth", "mutex", out=tmp_path / "crops", data_root=tmp_path, epochs=1, **TRAIN)
     logged = pd.read_csv(result.out_dir / "logs" / "version_0" / "metrics.csv")["val/bce"].dropna()
@@ -171,7 +172,7 @@ def test_validation_fuses_crops_as_test_does(tmp_path):
         crops = torch.as_tensor(item.load_features())
         with torch.no_grad():
             logits = module(crops, torch.full((3,), crops.shape[1])).logits.numpy()
-        probs = (1 / (1 + np.exp(-logits))).mean(0)
+        probs = 1 / (1 + np.exp(-logits.mean(0)))
         np.testing.assert_allclose(module.score_video(item), probs, rtol=1e-5)
         ranked = np.sort(probs)[::-1]
         pooled = ranked[:topk_count(len(probs))].mean() if item.label else ranked[0]
@@ -182,7 +183,7 @@ def test_validation_fuses_crops_as_test_does(tmp_path):
 
 def _another(value, name):
     """A valid value of the field ``name`` other than its default ``value``."""
-    others = {"select": "last", "smoothing": "fixed"}
+    others = {"select": "last", "smoothing": "fixed", "schedule_period": 70}
     if name in others:
         return others[name]
     if isinstance(value, bool):

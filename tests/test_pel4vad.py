@@ -1,4 +1,5 @@
-"""The PEL4VAD network: adjacency, window, causal classifier, MIL, the KL term, smoothing."""
+"""The PEL4VAD network: adjacency, window, attention, causal classifier, initialisation, MIL, the
+KL term, smoothing; the source's formulas (``layers.py``, ``utils.py``, ``model.py``) in numpy."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from torch import nn
 
 from timid.models.pel4vad.config import PEL4VADConfig
 from timid.models.pel4vad.torch_model import (
@@ -16,6 +18,7 @@ from timid.models.pel4vad.torch_model import (
     mil_bce,
     prompt_alignment_loss,
     smooth_scores,
+    valid_steps,
     window_mask,
 )
 
@@ -37,6 +40,60 @@ def test_window_mask_covers_the_window_around_each_step():
                                   [[1, 1, 0, 0], [1, 1, 1, 0], [0, 1, 1, 1], [0, 0, 1, 1]])
     # an even window reaches one step further back than forward (offsets -2..1)
     assert window_mask(5, 4)[2].int().tolist() == [1, 1, 1, 1, 0]
+
+
+def softmax(e):
+    e = np.exp(e - e.max(-1, keepdims=True))
+    return e / e.sum(-1, keepdims=True)
+
+
+def test_temporal_context_aggregation_against_the_source_in_numpy():
+    # layers.py TCA: g_map = QK^T / sqrt(dim_k) + adj (dim_k the hidden width), l_map the same
+    # limited to the window, alpha mix, power norm, F.normalize's dim=1 (over time), then o
+    torch.manual_seed(0)
+    config = small(feature_dim=16, hidden_dim=4, window=3, gamma=0.3, bias=0.5)
+    tca = PEL4VAD(config).context.eval()
+    with torch.no_grad():
+        tca.alpha.fill_(0.4)
+    x = np.random.default_rng(3).normal(size=(6, 16))
+    w = {k: v.detach().double().numpy() for k, v in tca.state_dict().items()}
+    q, k, v = (x @ w[f"{n}.weight"].T + w[f"{n}.bias"] for n in "qkv")
+    i = np.arange(6)
+    adj = np.exp(-np.abs(0.3 * (i[:, None] - i[None, :]) ** 2 - 0.5))
+    g_map = q @ k.T / math.sqrt(4) + adj
+    window = np.abs(i[:, None] - i[None, :]) <= 1  # get_mask: win_size 3 around each step
+    l_map = np.where(window, g_map, -1e9)
+    alpha = 1 / (1 + math.exp(-0.4))
+    tmp = alpha * softmax(g_map) @ v + (1 - alpha) * softmax(l_map) @ v
+    tmp = np.sqrt(np.maximum(tmp, 0)) - np.sqrt(np.maximum(-tmp, 0))
+    tmp = tmp / np.maximum(np.linalg.norm(tmp, axis=0, keepdims=True), 1e-12)
+    want = tmp @ w["o.weight"].T + w["o.bias"]
+    with torch.no_grad():
+        got = tca(torch.tensor(x[None], dtype=torch.float32), valid_steps(torch.tensor([6]), 6))
+    np.testing.assert_allclose(got[0].double().numpy(), want, rtol=1e-4, atol=1e-5)
+    wide = np.where(window, q @ k.T / math.sqrt(16) + adj, -1e9)  # 1/sqrt(D) would differ
+    assert np.abs(softmax(wide) - softmax(l_map)).max() > 1e-2
+
+
+def test_weights_are_xavier_and_biases_keep_their_default():
+    # model.py weight_init: xavier_uniform_ on every Conv/Linear weight, the bias fill commented out
+    torch.manual_seed(0)
+    model = PEL4VAD(PEL4VADConfig(feature_dim=128, text_dim=64, hidden_dim=32, out_dim=48,
+                                  kernel=3))
+    layers = [m for m in model.modules() if isinstance(m, (nn.Linear, nn.Conv1d)) and m.bias is not None]
+    assert len(layers) == 7  # q, k, v, o, linear1, linear2, the classifier
+    scaled = []
+    for layer in layers:
+        weight = layer.weight.detach().numpy()
+        receptive = weight[0, 0].size if weight.ndim == 3 else 1
+        fan_in, fan_out = weight.shape[1] * receptive, weight.shape[0] * receptive
+        bound = math.sqrt(6 / (fan_in + fan_out))
+        assert np.abs(weight).max() <= bound
+        if weight.size > 1000:
+            assert abs(weight.std() / (bound / math.sqrt(3)) - 1) < 0.1
+        scaled.append(layer.bias.detach().numpy() * math.sqrt(fan_in))  # uniform(+-1/sqrt(fan_in))
+    scaled = np.concatenate(scaled)
+    assert np.abs(scaled).max() <= 1 and abs(np.abs(scaled).mean() - 0.5) < 0.05
 
 
 def test_causal_classifier_ignores_the_future():
@@ -99,10 +156,21 @@ def test_prompt_alignment_loss_against_numpy():
     labels = torch.tensor([0, 1, 1])
     loss = prompt_alignment_loss(model, output, torch.tensor([5, 4, 5]), labels, prompts).item()
 
-    anomaly, normal = (t.detach().numpy() for t in attention_pooled_features(
-        output.probabilities, output.video_features, torch.tensor([5, 4, 5])))
-    video = np.concatenate([normal, anomaly[1:]])
-    classes = np.array([0, 0, 0, 1, 1])
+    # utils.py get_cas, on the valid steps: abn = L1norm(exp(10 p) - 1), nor = L1norm(exp(10 (1 - p))
+    # - 1); a normal video gives its abn-pooled feature with token 0, a mistake video its
+    # abn-pooled one with token 1 and its nor-pooled one with token 0
+    p = output.probabilities.detach().double().numpy()
+    features = output.video_features.detach().double().numpy()
+    video, classes = [], []
+    for b, (n, label) in enumerate(zip((5, 4, 5), labels.tolist())):
+        abn, nor = np.exp(10 * p[b, :n]) - 1, np.exp(10 * (1 - p[b, :n])) - 1
+        video.append(abn / abn.sum() @ features[b, :n])
+        classes.append(label)
+        if label:
+            video.append(nor / nor.sum() @ features[b, :n])
+            classes.append(0)
+    video, classes = np.array(video), np.array(classes)
+    assert classes.tolist() == [0, 1, 0, 1, 0]
     unit = lambda x: x / np.linalg.norm(x, axis=1, keepdims=True)  # noqa: E731
     logits = (1 / 0.09) * unit(video) @ unit(prompts.numpy()[classes]).T
     log_p = logits - np.log(np.exp(logits).sum(1, keepdims=True))

@@ -167,8 +167,8 @@ def differences(profile: str, manifest, arm=None) -> str:
         f"({profile}): {train.epochs} epochs, lr {train.lr:g}, dropout {train.dropout:g}, batch "
         f"{train.batch_size}.",
         "- **Checkpoint.** The paper does not say how its checkpoint was chosen; the authors' "
-        "release trains 50 epochs and keeps the last. Ours is chosen on a validation split "
-        "carved from the training data and scored once on test.",
+        "release trains 50 epochs and keeps the epoch of the best score on its test split. Ours "
+        "is chosen on a validation split carved from the training data and scored once on test.",
         f"- **Seeds.** Our numbers are mean ± standard deviation over {chosen.experiments.seeds} "
         "training seed(s) on one generated dataset; the paper reports single numbers.",
     ])

@@ -62,6 +62,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from timid.models.pel4vad.config import SMOOTHING, PEL4VADConfig
+from timid.models.timid.torch_model import power_l2_over_time
 
 CAS_SCALE = 10.0  # s in exp(s p) - 1 (the release's class-activation sharpness)
 KL_TARGET_SCALE = 10.0  # targets softmax(10 * same_class) (the release's KL target)
@@ -98,13 +99,6 @@ def window_mask(steps: int, window: int, device=None) -> torch.Tensor:
     offset = idx[None, :] - idx[:, None]
     half = window // 2
     return (offset >= -half) & (offset < window - half)
-
-
-def power_l2_over_time(context: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """``sqrt(relu(c)) - sqrt(relu(-c))``, then each channel L2-normalised over the valid steps."""
-    context = torch.sqrt(F.relu(context)) - torch.sqrt(F.relu(-context))
-    context = context * mask[..., None]
-    return context / context.norm(dim=1, keepdim=True).clamp(min=1e-12)
 
 
 class TemporalContextAggregation(nn.Module):
