@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -134,3 +135,26 @@ def test_the_release_rows_stand_beside_the_defaults_on_the_same_cells():
         assert ablation <= set(cells)  # TIMID's rows are chapter 05's ablation cells themselves
     compared = {(c.model, c.variant) for c in plans.comparison("default")[0]}
     assert ("pel4vad", "default") in compared and ("pel4vad", "release") not in compared
+
+
+def test_the_release_tables_show_both_rows_and_the_gap_of_each_model():
+    from timid.experiments.report import release_table, releases_against_defaults
+    from timid.experiments.stats import aggregate
+
+    rows = [("default", model, variant, "ordering", seed, domain, metric, value)
+            for model, variant, f1 in (("timid", "full", 0.6), ("timid", "release", 0.3),
+                                       ("timid", "no_prior", 0.5), ("pel4vad", "default", 0.4),
+                                       ("pel4vad", "release", 0.41))
+            for seed, noise in enumerate((-0.01, 0.0, 0.01))
+            for domain in ("sim", "shifted")
+            for metric, value in (("F1", f1 + noise), ("roc_auc", 0.7 + noise))]
+    summary = aggregate(pd.DataFrame(rows, columns=["dataset", "model", "variant", "task", "seed",
+                                                    "domain", "metric", "value"]))
+    table = release_table(summary, plans.RELEASES, "default")
+    assert list(table.index) == [("ordering", "timid", "full"), ("ordering", "timid", "release"),
+                                 ("ordering", "pel4vad", "default"), ("ordering", "pel4vad", "release")]
+    assert table.loc[("ordering", "timid", "release"), "F1 (%)"] == "30.0 ± 1.0"
+    assert set(table["seeds"]) == {3}
+    gaps = releases_against_defaults(summary, plans.RELEASES)
+    assert gaps[["against", "release", "difference", "verdict"]].values.tolist() == [
+        ["timid/full", "30.0 ± 1.0", -30.0, "loss"], ["pel4vad/default", "41.0 ± 1.0", 1.0, "within noise"]]

@@ -46,10 +46,12 @@ def release_table(summary: pd.DataFrame, releases, dataset: str,
                   domain: str = "sim") -> pd.DataFrame:
     """Each ``(model, default, variant)`` of ``releases``: both rows of every task of ``dataset``
     (:data:`RELEASE_COLUMNS`, mean ± std, and the seeds)."""
-    pairs = {(model, v) for model, default, variant in releases for v in (default, variant)}
-    rows = summary[(summary["dataset"] == dataset) & (summary["domain"] == domain)
-                   & [pair in pairs for pair in zip(summary["model"], summary["variant"])]]
-    return pivot(rows, ["task", "model", "variant"], RELEASE_COLUMNS)
+    pairs = [(model, v) for model, default, variant in releases for v in (default, variant)]
+    picked = pd.MultiIndex.from_frame(summary[["model", "variant"]]).isin(pairs)
+    rows = summary[(summary["dataset"] == dataset) & (summary["domain"] == domain) & picked]
+    table = pivot(rows, ["task", "model", "variant"], RELEASE_COLUMNS)
+    order = [(task, *pair) for task in dict.fromkeys(rows["task"]) for pair in pairs]
+    return table.reindex([key for key in order if key in table.index])
 
 
 def releases_against_defaults(summary: pd.DataFrame, releases, metric: str = "F1",
