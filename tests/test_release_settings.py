@@ -141,16 +141,17 @@ def test_the_release_tables_show_both_rows_and_the_gap_of_each_model():
     from timid.experiments.report import release_table, releases_against_defaults
     from timid.experiments.stats import aggregate
 
-    rows = [("default", model, variant, "ordering", seed, domain, metric, value)
+    rows = [("default", model, variant, task, seed, domain, metric, value)
             for model, variant, f1 in (("timid", "full", 0.6), ("timid", "release", 0.3),
                                        ("timid", "no_prior", 0.5), ("pel4vad", "default", 0.4),
                                        ("pel4vad", "release", 0.41))
+            for task in (["ordering", "mutex"] if variant in ("full", "default") else ["ordering"])
             for seed, noise in enumerate((-0.01, 0.0, 0.01))
             for domain in ("sim", "shifted")
             for metric, value in (("F1", f1 + noise), ("roc_auc", 0.7 + noise))]
     summary = aggregate(pd.DataFrame(rows, columns=["dataset", "model", "variant", "task", "seed",
                                                     "domain", "metric", "value"]))
-    table = release_table(summary, plans.RELEASES, "default")
+    table = release_table(summary, plans.RELEASES, "default")  # mutex has no release: left out
     assert list(table.index) == [("ordering", "timid", "full"), ("ordering", "timid", "release"),
                                  ("ordering", "pel4vad", "default"), ("ordering", "pel4vad", "release")]
     assert table.loc[("ordering", "timid", "release"), "F1 (%)"] == "30.0 ± 1.0"

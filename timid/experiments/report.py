@@ -45,12 +45,14 @@ def versus(summary: pd.DataFrame, reference: tuple[str, str], metric: str = "F1"
 def release_table(summary: pd.DataFrame, releases, dataset: str,
                   domain: str = "sim") -> pd.DataFrame:
     """Each ``(model, default, variant)`` of ``releases``: both rows of every task of ``dataset``
-    (:data:`RELEASE_COLUMNS`, mean ± std, and the seeds)."""
+    that has the variant's (:data:`RELEASE_COLUMNS`, mean ± std, and the seeds)."""
     pairs = [(model, v) for model, default, variant in releases for v in (default, variant)]
     picked = pd.MultiIndex.from_frame(summary[["model", "variant"]]).isin(pairs)
     rows = summary[(summary["dataset"] == dataset) & (summary["domain"] == domain) & picked]
     table = pivot(rows, ["task", "model", "variant"], RELEASE_COLUMNS)
-    order = [(task, *pair) for task in dict.fromkeys(rows["task"]) for pair in pairs]
+    order = [(task, model, v) for task in dict.fromkeys(rows["task"])
+             for model, default, variant in releases if (task, model, variant) in table.index
+             for v in (default, variant)]
     return table.reindex([key for key in order if key in table.index])
 
 
