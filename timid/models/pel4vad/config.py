@@ -83,7 +83,8 @@ class PEL4VADSettings(PEL4VADNetwork):
 
 def variant_settings(variant: str, settings: PEL4VADSettings, task: str = "") -> PEL4VADSettings:
     """``settings`` as ``variant`` trains on ``task``: ``release`` sets :data:`RELEASE` (and
-    :data:`BRIDGE` on a Bridge task), ``default`` keeps them."""
+    :data:`BRIDGE` on a Bridge task) whatever the profile or an override says, ``default``
+    keeps them."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown variant {variant!r} (choose from: {', '.join(VARIANTS)})")
     if variant == "default":

@@ -27,6 +27,9 @@ differs from the text, and the ``release`` variants set them all (:data:`RELEASE
 * ``dropout`` 0.2, and in the recipe (:data:`RELEASE_RECIPE`) lr 5e-5, batches of 12
   and a cosine schedule of period 60 epochs (their ``T_max=60`` for a 50-epoch run).
 
+A release variant trains with these values whatever the profile or an override says
+(``epochs`` stays the profile's).
+
 On the Bridge benchmark (``release:bridge``) and on its stand-in here, the simulated
 arm's ``grasp``, their configuration has ``bias`` (our ``beta``) 0.1 and a contrastive
 weight of 1.2 (:data:`BRIDGE`); the release variants take those there.
