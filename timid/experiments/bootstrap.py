@@ -115,7 +115,7 @@ def paired_difference(terms: list[tuple[Counts, Counts, float]], higher_is_bette
         raise TimidError(f"paired comparison of runs with different seed counts: {sorted(n_seeds)}")
     n = n_seeds.pop()
     drawn_seeds = rng.integers(0, n, (resamples, n))
-    everything = np.tile(np.arange(n), (1, 1))
+    everything = np.arange(n)[None]  # every seed once
     observed, draws = 0.0, np.zeros(resamples)
     for a, b, weight in terms:
         if a.executions != b.executions:
