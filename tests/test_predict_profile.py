@@ -15,6 +15,7 @@ import pytest
 
 from timid.metrics import segments_to_frames
 from timid.predict import DEFAULT_THRESHOLD, Prediction, mistake_intervals, video_fps, write_prediction_csv
+from timid.videoio import VideoError
 
 FPS = 8
 SEGMENT_PROBABILITIES = np.array([0.1, 0.7, 0.49, 0.5, 0.2])
@@ -70,14 +71,16 @@ def test_interval_edges_by_hand(frames, want):
     assert mistake_intervals(np.array(frames), fps=8) == want
 
 
-def test_fps_is_read_from_the_file_with_a_fallback(tmp_path):
+def test_fps_is_read_from_the_file_and_a_missing_file_is_named(tmp_path):
     path = tmp_path / "clip.mp4"
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 12, (16, 16))
     for _ in range(5):
         writer.write(np.zeros((16, 16, 3), dtype=np.uint8))
     writer.release()
     assert video_fps(path, fallback=3) == pytest.approx(12.0)
-    assert video_fps(tmp_path / "missing.mp4", fallback=3) == 3.0
+    assert video_fps(path, fallback=3, given=7.5) == 7.5
+    with pytest.raises(VideoError, match="missing.mp4: video not found"):
+        video_fps(tmp_path / "missing.mp4", fallback=3)
 
 
 class _Capture:
@@ -97,8 +100,19 @@ class _Capture:
         pass
 
 
-@pytest.mark.parametrize("opened,fps,want", [(True, 0.5, 0.5), (True, 25.0, 25.0), (True, -1.0, 3.0),
-                                             (True, 0.0, 3.0), (False, 25.0, 3.0)])
-def test_fps_falls_back_when_the_file_is_unopened_or_reports_no_positive_rate(monkeypatch, opened, fps, want):
+@pytest.mark.parametrize("fps,want", [(1.0, 1.0), (25.0, 25.0), (240.0, 240.0), (-1.0, 3.0),
+                                      (0.0, 3.0)])
+def test_fps_falls_back_when_the_file_reports_no_positive_rate(monkeypatch, tmp_path, fps, want):
+    (tmp_path / "any.mp4").write_bytes(b"not empty")
+    monkeypatch.setattr(cv2, "VideoCapture", lambda path: _Capture(True, fps))
+    assert video_fps(tmp_path / "any.mp4", fallback=3) == want
+
+
+@pytest.mark.parametrize("opened,fps,message", [
+    (True, 0.5, "0.5 fps is implausible"), (True, 240.5, "240.5 fps is implausible"),
+    (False, 25.0, "not a readable video")])
+def test_an_unreadable_file_or_implausible_rate_is_named(monkeypatch, tmp_path, opened, fps, message):
+    (tmp_path / "any.mp4").write_bytes(b"not empty")
     monkeypatch.setattr(cv2, "VideoCapture", lambda path: _Capture(opened, fps))
-    assert video_fps(Path("any.mp4"), fallback=3) == want
+    with pytest.raises(VideoError, match=message):
+        video_fps(tmp_path / "any.mp4", fallback=3)
