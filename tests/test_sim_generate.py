@@ -199,9 +199,13 @@ def test_recipe_rebuild_verifies_checksums(built, tmp_path):
 def test_non_writable_output_folder_is_a_clear_error(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    with pytest.raises(TimidError, match="cannot write the dataset here"):
+    with pytest.raises(TimidError, match="file: the data root is not a folder"):
         gen.generate_dataset(SMALL, root=blocker, seed=0, workers=1, progress=False)
-    assert blocker.read_text() == "not a folder"
+    dataset = tmp_path / SMALL.name
+    dataset.write_text("not a folder either")
+    with pytest.raises(TimidError, match="cannot write the dataset here"):
+        gen.generate_dataset(SMALL, root=tmp_path, seed=0, workers=1, progress=False)
+    assert blocker.read_text() == "not a folder" and dataset.read_text() == "not a folder either"
 
 
 @pytest.mark.parametrize("change,match", [
