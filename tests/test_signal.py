@@ -101,8 +101,7 @@ def test_probed_propositions_of_the_two_tasks():
 
 def _segments(features, truth):
     features = np.asarray(features, dtype=float).reshape(len(truth), -1)
-    return signal.Segments(features, {"lion": np.asarray(truth, dtype=np.uint8)},
-                           np.arange(len(truth)))
+    return signal.Segments(features, {"lion": np.asarray(truth, dtype=np.uint8)})
 
 
 def test_probe_of_a_separable_target_is_perfect_and_of_noise_near_chance():

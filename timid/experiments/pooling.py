@@ -77,7 +77,6 @@ def split_descriptors(dataset: str, task: str, split: str, backbone,
     """Per candidate, the :class:`~timid.experiments.signal.Segments` of one simulated split."""
     features: dict[str, list] = {name: [] for name in CANDIDATES}
     truth = {name: [] for name in PROPOSITIONS}
-    owners = []
     for episode in load_manifest(dataset, root).select(task=task, split=split, domain="sim"):
         trace = read_json(paths.trace_path(dataset, episode.id, root))["propositions"]
         held = proposition_shares(trace, SEGMENT_LENGTH) >= 0.5
@@ -87,9 +86,8 @@ def split_descriptors(dataset: str, task: str, split: str, backbone,
                 features[name].append(found[name])
             for i, name in enumerate(PROPOSITIONS):
                 truth[name].append(held[:, i])
-            owners += [episode.id] * len(held)
     truth_arrays = {k: np.concatenate(v).astype(np.uint8) for k, v in truth.items()}
-    return {name: Segments(np.concatenate(v).astype(np.float64), truth_arrays, np.asarray(owners))
+    return {name: Segments(np.concatenate(v).astype(np.float64), truth_arrays)
             for name, v in features.items()}
 
 

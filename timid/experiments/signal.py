@@ -53,11 +53,10 @@ def probed_propositions(task: str) -> tuple[str, ...]:
 
 @dataclass
 class Segments:
-    """Every segment of one split of one task: features, per-target truth, owning execution."""
+    """Every segment of one split of one task: its features and the truth of each target."""
 
     features: np.ndarray  # (N, D), the crops' mean
     truth: dict[str, np.ndarray]  # target -> (N,) 0/1
-    executions: np.ndarray  # (N,) episode ids
 
 
 def split_segments(dataset: str, task: str, split: str, backbone: str,
@@ -68,25 +67,22 @@ def split_segments(dataset: str, task: str, split: str, backbone: str,
     episodes = manifest.select(task=task, split=split, domain=domain)
     if not episodes:
         raise TimidError(f"dataset {dataset!r}: no {domain} {split} execution of task {task!r}")
-    features, truth, owners = [], {name: [] for name in PROPOSITIONS + (MISTAKE,)}, []
+    features, truth = [], {name: [] for name in PROPOSITIONS + (MISTAKE,)}
     for episode in episodes:
         propositions = read_json(paths.trace_path(dataset, episode.id, root))["propositions"]
         held = proposition_shares(propositions, SEGMENT_LENGTH) >= 0.5
         mistake = segment_labels(load_labels(paths.labels_path(dataset, episode.id, root)))
         for view in episode.views:
-            array = read_features(paths.feature_path(dataset, backbone, episode.id, view, root),
-                                  backbone)
+            path = paths.feature_path(dataset, backbone, episode.id, view, root)
+            array = read_features(path, backbone)
             if len(array[0]) != len(held):
-                raise TimidError(f"{paths.feature_path(dataset, backbone, episode.id, view, root)}"
-                                 f": {len(array[0])} segments, its trace has {len(held)}")
+                raise TimidError(f"{path}: {len(array[0])} segments, its trace has {len(held)}")
             features.append(array.mean(axis=0))
             for index, name in enumerate(PROPOSITIONS):
                 truth[name].append(held[:, index])
             truth[MISTAKE].append(mistake)
-            owners += [episode.id] * len(held)
     return Segments(np.concatenate(features).astype(np.float64),
-                    {name: np.concatenate(v).astype(np.uint8) for name, v in truth.items()},
-                    np.asarray(owners))
+                    {name: np.concatenate(v).astype(np.uint8) for name, v in truth.items()})
 
 
 def probe(train: Segments, test: Segments, target: str) -> dict[str, float]:
