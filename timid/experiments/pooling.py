@@ -23,12 +23,9 @@ import torch
 from torch.nn.functional import adaptive_avg_pool2d
 
 from timid import paths
-from timid.experiments.signal import Segments, probe, probed_propositions
+from timid.experiments.signal import Segments, probe, probed_propositions, split_videos, stack_truth
 from timid.features.backbones import get_backbone
-from timid.features.segments import SEGMENT_LENGTH
-from timid.features.trace import PROPOSITIONS, proposition_shares
-from timid.io import atomic_write_text, read_json
-from timid.manifest import load_manifest
+from timid.io import atomic_write_text
 
 CANDIDATES = ("head_mean", "head_mean+motion", "head_max", "head_grid2", "head_grid3",
               "block4_max", "block4_grid5", "block10_max", "block10_grid5")
@@ -76,18 +73,14 @@ def split_descriptors(dataset: str, task: str, split: str, backbone,
                       root: str | os.PathLike | None = None) -> dict[str, Segments]:
     """Per candidate, the :class:`~timid.experiments.signal.Segments` of one simulated split."""
     features: dict[str, list] = {name: [] for name in CANDIDATES}
-    truth = {name: [] for name in PROPOSITIONS}
-    for episode in load_manifest(dataset, root).select(task=task, split=split, domain="sim"):
-        trace = read_json(paths.trace_path(dataset, episode.id, root))["propositions"]
-        held = proposition_shares(trace, SEGMENT_LENGTH) >= 0.5
-        for view in episode.views:
-            found = segment_descriptors(backbone, paths.video_path(dataset, episode.id, view, root))
-            for name in CANDIDATES:
-                features[name].append(found[name])
-            for i, name in enumerate(PROPOSITIONS):
-                truth[name].append(held[:, i])
-    truth_arrays = {k: np.concatenate(v).astype(np.uint8) for k, v in truth.items()}
-    return {name: Segments(np.concatenate(v).astype(np.float64), truth_arrays)
+    truths = []
+    for episode, view, truth in split_videos(dataset, task, split, root):
+        found = segment_descriptors(backbone, paths.video_path(dataset, episode.id, view, root))
+        for name in CANDIDATES:
+            features[name].append(found[name])
+        truths.append(truth)
+    truth = stack_truth(truths)
+    return {name: Segments(np.concatenate(v).astype(np.float64), truth)
             for name, v in features.items()}
 
 

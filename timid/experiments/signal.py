@@ -59,30 +59,41 @@ class Segments:
     truth: dict[str, np.ndarray]  # target -> (N,) 0/1
 
 
-def split_segments(dataset: str, task: str, split: str, backbone: str,
-                   root: str | os.PathLike | None = None, domain: str = "sim") -> Segments:
-    """The segments of ``split`` (every view) with the truth of every proposition of
-    :data:`~timid.features.trace.PROPOSITIONS` and of the mistake."""
-    manifest = load_manifest(dataset, root)
-    episodes = manifest.select(task=task, split=split, domain=domain)
+def split_videos(dataset: str, task: str, split: str, root: str | os.PathLike | None = None,
+                 domain: str = "sim"):
+    """``(episode, view, truth)`` of every video of ``split``; ``truth`` maps each of
+    :data:`~timid.features.trace.PROPOSITIONS` (held in at least half a segment's frames)
+    and the mistake (its segment labels) to ``(T,)`` 0/1."""
+    episodes = load_manifest(dataset, root).select(task=task, split=split, domain=domain)
     if not episodes:
         raise TimidError(f"dataset {dataset!r}: no {domain} {split} execution of task {task!r}")
-    features, truth = [], {name: [] for name in PROPOSITIONS + (MISTAKE,)}
     for episode in episodes:
         propositions = read_json(paths.trace_path(dataset, episode.id, root))["propositions"]
         held = proposition_shares(propositions, SEGMENT_LENGTH) >= 0.5
-        mistake = segment_labels(load_labels(paths.labels_path(dataset, episode.id, root)))
+        truth = {name: held[:, i].astype(np.uint8) for i, name in enumerate(PROPOSITIONS)}
+        truth[MISTAKE] = segment_labels(load_labels(paths.labels_path(dataset, episode.id, root)))
         for view in episode.views:
-            path = paths.feature_path(dataset, backbone, episode.id, view, root)
-            array = read_features(path, backbone)
-            if len(array[0]) != len(held):
-                raise TimidError(f"{path}: {len(array[0])} segments, its trace has {len(held)}")
-            features.append(array.mean(axis=0))
-            for index, name in enumerate(PROPOSITIONS):
-                truth[name].append(held[:, index])
-            truth[MISTAKE].append(mistake)
-    return Segments(np.concatenate(features).astype(np.float64),
-                    {name: np.concatenate(v).astype(np.uint8) for name, v in truth.items()})
+            yield episode, view, truth
+
+
+def stack_truth(truths: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The videos' truths of :func:`split_videos`, target by target, end to end."""
+    return {name: np.concatenate([t[name] for t in truths]) for name in truths[0]}
+
+
+def split_segments(dataset: str, task: str, split: str, backbone: str,
+                   root: str | os.PathLike | None = None, domain: str = "sim") -> Segments:
+    """The segments of ``split`` (every view, features of ``backbone``) with their truth."""
+    features, truths = [], []
+    for episode, view, truth in split_videos(dataset, task, split, root, domain):
+        path = paths.feature_path(dataset, backbone, episode.id, view, root)
+        array = read_features(path, backbone)
+        if len(array[0]) != len(truth[MISTAKE]):
+            raise TimidError(f"{path}: {len(array[0])} segments, its trace has "
+                             f"{len(truth[MISTAKE])}")
+        features.append(array.mean(axis=0))
+        truths.append(truth)
+    return Segments(np.concatenate(features).astype(np.float64), stack_truth(truths))
 
 
 def probe(train: Segments, test: Segments, target: str) -> dict[str, float]:
