@@ -322,7 +322,7 @@ def test_default_recipe_lists_every_planned_episode_and_file():
     expected = {f"labels/{e}.npy" for e in episodes} | {f"traces/{e}.json" for e in episodes} | {
         f"videos/{e}__{view}.mp4" for e, facts in episodes.items() for view in facts["views"]}
     assert set(data["files"]) == expected
-    assert len([f for f in expected if f.startswith("videos/")]) == 476
+    assert len([f for f in expected if f.startswith("videos/")]) == 516  # 156 x 3 views, 48 shifted
     assert all(re.fullmatch(r"[0-9a-f]{64}", digest) for digest in data["files"].values())
 
 

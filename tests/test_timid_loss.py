@@ -7,7 +7,13 @@ import torch
 from pytorch_metric_learning.losses import ContrastiveLoss
 from torch.nn import functional as F
 
-from timid.models.timid.loss import TIMIDLoss, masked_mean, mil_pool, topk_count
+from timid.models.timid.loss import (
+    TIMIDLoss,
+    masked_mean,
+    mil_pool,
+    sparsity,
+    topk_count,
+)
 
 
 def test_topk_count():
@@ -54,3 +60,29 @@ def test_contrastive_term_separates_classes():
     logits = torch.zeros(4, 1)
     assert loss(logits, apart, lengths, labels)["contrastive"] < \
         loss(logits, close, lengths, labels)["contrastive"]
+
+
+def test_sparsity_is_the_mean_probability_of_the_mistake_videos_valid_segments():
+    logits = torch.tensor([[0.0, 0.0, 50.0], [10.0, -10.0, 99.0], [0.0, 0.0, 0.0]])
+    lengths, labels = torch.tensor([3, 2, 3]), torch.tensor([0, 1, 1])
+    # video 0 is normal (left out), video 1's padding (99) is left out
+    expected = ((torch.sigmoid(torch.tensor(10.0)) + torch.sigmoid(torch.tensor(-10.0))) / 2 + 0.5) / 2
+    assert sparsity(logits, lengths, labels).item() == pytest.approx(expected.item())
+    assert sparsity(logits, lengths, torch.tensor([0, 0, 0])).item() == 0.0
+
+
+def test_sparsity_weight_adds_its_term_and_zero_keeps_the_papers_loss():
+    torch.manual_seed(0)
+    logits, features = torch.randn(4, 10), torch.randn(4, 10, 5)
+    lengths, labels = torch.tensor([10, 8, 6, 10]), torch.tensor([0, 1, 0, 1])
+    paper = TIMIDLoss()(logits, features, lengths, labels)
+    assert "sparsity" not in paper
+    sparse = TIMIDLoss(sparsity_weight=2.0)(logits, features, lengths, labels)
+    assert sparse["loss"].item() == pytest.approx(
+        (paper["loss"] + 2.0 * sparsity(logits, lengths, labels)).item())
+
+
+def test_sparsity_pushes_down_every_segment_of_a_mistake_video_only():
+    logits = torch.zeros(2, 4, requires_grad=True)
+    sparsity(logits, torch.tensor([4, 4]), torch.tensor([0, 1])).backward()
+    assert (logits.grad[0] == 0).all() and (logits.grad[1] > 0).all()

@@ -129,8 +129,10 @@ PROFILES: dict[str, Profile] = {
         name="default",
         description="the embedded default: a 2-core CPU in well under an hour",
         # 24 test executions per task as the paper profile's 26 per layout and task give, rendered
-        # and read at 160 px instead of 224 (half the pixels) to keep within the time budget.
-        dataset=DatasetConfig(image_size=160),
+        # and read at 160 px instead of 224 (half the pixels) to keep within the time budget; and
+        # 24 shifted-domain test executions per task (12 a class), so that the sim-to-real test
+        # rests on as many executions as the simulated one.
+        dataset=DatasetConfig(image_size=160, shifted_per_task=24),
         # The feature sweep (book/tables/features_default.csv, validation split only: python -m
         # timid.experiments.pooling) finds EfficientNet-Lite0's stride-16 map on a 5 x 5 grid
         # (backbone efficientnet_lite0_grid) the best candidate by its weakest perception probe

@@ -103,6 +103,9 @@ class Recipe:
     video-level ROC-AUC (ties to the lower MIL BCE), ``best`` the lowest MIL BCE, ``last``
     the last epoch. ``auc`` is the default because the lowest BCE can be an untrained
     network's: on the default dataset it kept epoch 0 of one seed (mutex, test F1 1.9).
+
+    ``sparsity_weight``: the weight of a sparsity prior on the mistake videos' segment
+    probabilities (:func:`timid.models.timid.loss.sparsity`); 0, the paper's loss.
     """
 
     lr: float = 5e-5
@@ -110,6 +113,7 @@ class Recipe:
     batch_size: int = 12
     max_seqlen: int = 200
     contrastive_weight: float = 1.0
+    sparsity_weight: float = 0.0
     select: str = "auc"
     schedule_period: int | None = None  # the cosine schedule's period in epochs; None: epochs
 

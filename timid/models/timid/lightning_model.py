@@ -58,7 +58,8 @@ class TIMIDModule(MistakeModel):
                                           *([] if prompt_tasks else ["prompt_tasks"])])
         self.config, self.recipe = TIMIDConfig(**config), Recipe(**recipe)
         self.model = TIMID(self.config)
-        self.criterion = TIMIDLoss(self.recipe.contrastive_weight)
+        self.criterion = TIMIDLoss(self.recipe.contrastive_weight,
+                                   sparsity_weight=self.recipe.sparsity_weight)
         self.register_data_buffers(self.config.feature_dim, self.config.text_dim, prompts,
                                    feature_stats)
         self.prompt_tasks = tuple(self.hparams.get("prompt_tasks") or ())

@@ -7,6 +7,11 @@ logits. BCE-with-logits is applied to the pooled score. The contrastive term
 acts on each video's mean aligned feature over its valid segments, with
 pytorch-metric-learning's ``ContrastiveLoss`` (positive margin 0, negative
 margin 1, as in the authors' release), weighted by ``lambda``.
+
+Not in the paper, off unless a recipe sets ``sparsity_weight``: the sparsity prior of
+MIL anomaly detection (Sultani et al., CVPR 2018), the mean segment probability of the
+mistake videos, which a mistake video's many normal segments should keep low (see
+:mod:`timid.experiments.stability` for what it changes).
 """
 
 from __future__ import annotations
@@ -44,13 +49,22 @@ def masked_mean(features: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
     return (features * mask[..., None]).sum(1) / lengths.clamp(min=1)[:, None].to(features.dtype)
 
 
+def sparsity(logits: torch.Tensor, lengths: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """The mean segment probability of the mistake videos (0 when the batch has none)."""
+    mistake = labels.bool()
+    if not mistake.any():
+        return logits.new_zeros(())
+    probabilities = torch.sigmoid(logits[mistake])[..., None]
+    return masked_mean(probabilities, lengths[mistake]).mean()
+
+
 class TIMIDLoss(nn.Module):
     """``L = L_bce + lambda * L_con``; returns the total and both terms."""
 
     def __init__(self, contrastive_weight: float = 1.0, pos_margin: float = 0.0,
-                 neg_margin: float = 1.0) -> None:
+                 neg_margin: float = 1.0, sparsity_weight: float = 0.0) -> None:
         super().__init__()
-        self.contrastive_weight = contrastive_weight
+        self.contrastive_weight, self.sparsity_weight = contrastive_weight, sparsity_weight
         self.contrastive = ContrastiveLoss(pos_margin=pos_margin, neg_margin=neg_margin)
 
     def forward(self, logits: torch.Tensor, features: torch.Tensor, lengths: torch.Tensor,
@@ -58,4 +72,8 @@ class TIMIDLoss(nn.Module):
         pooled = mil_pool(logits, lengths, labels)
         bce = F.binary_cross_entropy_with_logits(pooled, labels.to(pooled.dtype))
         con = self.contrastive(masked_mean(features, lengths), labels.long())
-        return {"loss": bce + self.contrastive_weight * con, "bce": bce, "contrastive": con}
+        losses = {"loss": bce + self.contrastive_weight * con, "bce": bce, "contrastive": con}
+        if self.sparsity_weight:
+            losses["sparsity"] = sparsity(logits, lengths, labels)
+            losses["loss"] = losses["loss"] + self.sparsity_weight * losses["sparsity"]
+        return losses

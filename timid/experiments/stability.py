@@ -1,0 +1,175 @@
+"""Why TIMID's F1 varies over seeds: where its segment scores go when it learns from video labels.
+
+TIMID is trained on the ``trace`` backbone (perfect perception, :mod:`timid.features.trace`),
+so that what varies is the model and its loss, not what the features hold, with each loss of
+:data:`LOSSES` and several seeds. Every run is read three ways:
+
+* **validation, with video labels only**: the kept checkpoint's video-level ROC-AUC, what
+  training chooses by, and the evidence's sufficiency (:func:`evidence_sufficiency`): do the
+  segments a mistake video is blamed for, played alone, still read as a mistake?
+* **validation and test, with frame labels**: the paper's segment F1 (:mod:`timid.metrics`);
+* **where the scores go** (test, mistake videos): the share of mistake segments scored at or
+  above one half (``hit``), the share of the other segments of those videos scored so
+  (``spill``), and the mode it makes (:func:`failure_mode`): ``localised``, ``smeared`` (the
+  whole mistake video flagged) or ``misplaced`` (the flag elsewhere than the mistake).
+
+``python -m timid.experiments.stability --profile default`` trains the runs under
+``<data root>/runs/stability`` (finished runs are read back) and writes
+``book/tables/stability_<profile>.csv``, one row a run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from timid.metrics import VideoScores, evaluate_scores, video_metrics
+
+BACKBONE = "trace"
+#: The losses compared: the paper's, without its contrastive term, and the paper's plus a
+#: sparsity prior on the mistake videos' segment probabilities (Sultani et al., 2018).
+LOSSES: dict[str, dict[str, float]] = {
+    "paper": {},
+    "no_contrastive": {"contrastive_weight": 0.0},
+    "sparsity": {"sparsity_weight": 1.0},
+}
+FLAGGED = 0.5  # a segment is flagged at or above this probability
+HIT_AT_LEAST = 0.5  # a run flags at least half of the mistake segments ...
+SPILL_AT_MOST = 0.2  # ... and at most a fifth of the other segments of mistake videos
+
+
+def localisation(videos: list[VideoScores]) -> dict[str, float]:
+    """``hit`` and ``spill`` of the mistake videos of ``videos`` (see the module docstring)."""
+    mistake, other = [], []
+    for video in videos:
+        if not video.label:
+            continue
+        truth = video.segment_ground_truth().astype(bool)
+        flagged = np.asarray(video.probabilities) >= FLAGGED
+        mistake.append(flagged[truth])
+        other.append(flagged[~truth])
+    if not mistake:
+        raise ValueError("no mistake video to read the localisation of")
+    return {"hit": float(np.concatenate(mistake).mean()),
+            "spill": float(np.concatenate(other).mean())}
+
+
+def evidence_sufficiency(module, videos: list, probabilities: list[np.ndarray]) -> float:
+    """The share of the mistake videos (by their video label) whose flagged segments, played
+    alone in their order, are still scored a mistake (some segment at or above
+    :data:`FLAGGED`); a video with nothing flagged counts as not sufficient. ``videos`` are
+    loaded items (:class:`timid.data.LoadedVideo`), ``probabilities`` their segment scores."""
+    read = []
+    for video, scores in zip(videos, probabilities):
+        if not video.label:
+            continue
+        kept = np.flatnonzero(np.asarray(scores) >= FLAGGED)
+        features = video.features
+        clip = features[:, kept] if features.ndim == 3 else features[kept]
+        read.append(bool(len(kept)) and bool(
+            module.score_video(dataclasses.replace(video, features=clip)).max() >= FLAGGED))
+    if not read:
+        raise ValueError("no mistake video to read the evidence of")
+    return float(np.mean(read))
+
+
+def failure_mode(hit: float, spill: float) -> str:
+    """``localised``, ``smeared`` or ``misplaced`` from :func:`localisation`'s shares."""
+    if hit < HIT_AT_LEAST:
+        return "misplaced"
+    return "localised" if spill <= SPILL_AT_MOST else "smeared"
+
+
+def run_row(record: dict, data_root: str | os.PathLike | None = None) -> dict:
+    """One finished run read three ways (validation video AUC and F1, test F1 and mode)."""
+    from timid.data import LoadedVideo, manifest_videos
+    from timid.engine import score_items
+    from timid.experiments.grid import load_cell
+
+    cell = record["cell"]
+    loaded = load_cell(record, data_root)
+    videos = [LoadedVideo.of(item) for item in manifest_videos(
+        cell["dataset"], cell["task"], "val", BACKBONE, data_root)]
+    validation, _ = score_items(loaded.module, videos)
+    where = localisation(loaded.scores["sim"])
+    return {"task": cell["task"], "seed": cell["seed"],
+            "val_video_auc": video_metrics(validation)["video_roc_auc"],
+            "val_sufficiency": evidence_sufficiency(
+                loaded.module, videos, [v.probabilities for v in validation]),
+            "val_f1": evaluate_scores(validation)["F1"], "test_f1": record["test"]["sim"]["F1"],
+            **where, "mode": failure_mode(where["hit"], where["spill"])}
+
+
+def stability_table(profile: str, seeds: int, runs: str | os.PathLike,
+                    data_root: str | os.PathLike | None = None, jobs: int | None = None
+                    ) -> pd.DataFrame:
+    """Train (or read back) TIMID on the trace backbone for every loss, task and seed; one row
+    a run."""
+    from timid.experiments.grid import grid, run_records
+    from timid.profiles import get_profile
+
+    tasks = get_profile(profile).dataset.tasks
+    rows = []
+    for loss, overrides in LOSSES.items():
+        cells = grid([profile], [("timid", "full")], tasks, range(seeds))
+        records = run_records(cells, Path(runs) / loss, profile, data_root,
+                              {"backbone": BACKBONE, **overrides}, jobs=jobs)
+        rows += [{"loss": loss, **run_row(record, data_root)} for record in records]
+    return pd.DataFrame(rows)
+
+
+def summary(table: pd.DataFrame) -> pd.DataFrame:
+    """Per loss and task: test F1 mean and spread (sample std) over seeds, and the runs of
+    each mode."""
+    grouped = table.groupby(["loss", "task"], sort=False)
+    out = grouped["test_f1"].agg(["mean", "std", "count"]).rename(
+        columns={"mean": "test_f1_mean", "std": "test_f1_std", "count": "seeds"})
+    modes = table.groupby(["loss", "task"], sort=False)["mode"].value_counts().unstack(fill_value=0)
+    return out.join(modes).reset_index()
+
+
+def best_of(table: pd.DataFrame, restarts: int) -> pd.DataFrame:
+    """What choosing among ``restarts`` trainings by validation alone would give: for every
+    set of that many seeds of a loss and task, the test F1 of the one of highest
+    ``val_sufficiency`` (ties to the higher ``val_video_auc``, then the lower seed); the mean
+    and spread of those F1 over the sets, per loss and task."""
+    rows = []
+    for (loss, task), runs in table.groupby(["loss", "task"], sort=False):
+        runs = runs.sort_values("seed")
+        for chosen in itertools.combinations(range(len(runs)), restarts):
+            group = runs.iloc[list(chosen)]
+            pick = group.sort_values(["val_sufficiency", "val_video_auc", "seed"],
+                                     ascending=[False, False, True], kind="stable").iloc[0]
+            rows.append({"loss": loss, "task": task, "test_f1": pick["test_f1"]})
+    picked = pd.DataFrame(rows).groupby(["loss", "task"], sort=False)["test_f1"]
+    return picked.agg(["mean", "std", "count"]).rename(
+        columns={"mean": "test_f1_mean", "std": "test_f1_std", "count": "sets"}).reset_index()
+
+
+def main(argv=None) -> None:
+    from timid import paths
+    from timid.io import atomic_write_text
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--profile", default="default")
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--data-root", default=None)
+    parser.add_argument("--jobs", type=int, default=None)
+    args = parser.parse_args(argv)
+    runs = paths.data_root(args.data_root) / "runs" / "stability"
+    table = stability_table(args.profile, args.seeds, runs, args.data_root, args.jobs)
+    out = paths.REPO_ROOT / "book" / "tables" / f"stability_{args.profile}.csv"
+    atomic_write_text(out, table.to_csv(index=False))
+    print(table.to_string(index=False))
+    print(summary(table).to_string(index=False))
+    print(f"written: {out}")
+
+
+if __name__ == "__main__":
+    main()
