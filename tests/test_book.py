@@ -75,3 +75,25 @@ def test_progress_bars_are_dropped_from_the_executed_copy_and_the_rest_is_kept(s
         "cells"][-1]["outputs"]
     assert not [o for o in outputs if book.WIDGET_VIEW in o.get("data", {})]
     assert "done\n" in ["".join(o.get("text", "")) for o in outputs if o.get("name") == "stdout"]
+
+
+def test_the_executed_copy_leaves_out_its_parameter_cells_and_folds_untagged_code(scratch_notebooks, tmp_path):
+    write_notebook(scratch_notebooks / "00_walkthrough.ipynb", "x = 1", "y = 2")
+    notebook = nbformat.read(scratch_notebooks / "00_walkthrough.ipynb", as_version=4)
+    notebook.cells[-1].metadata["tags"] = ["remove-input"]  # a page's own choice is kept
+    nbformat.write(notebook, scratch_notebooks / "00_walkthrough.ipynb")
+    book.execute(book.plan(["00_walkthrough"])[0], tmp_path, {"profile": "tiny", "seed": 3})
+    cells = json.loads((tmp_path / "book" / "notebooks" / "00_walkthrough.ipynb").read_text())["cells"]
+    tags = {"".join(c["source"]).splitlines()[0]: c["metadata"]["tags"] for c in cells}
+    assert tags["profile = 'tiny'"] == ["parameters", "remove-cell"]
+    assert tags["# Parameters"] == ["injected-parameters", "remove-cell"]
+    assert tags["x = 1"] == ["hide-input"] and tags["y = 2"] == ["remove-input"]
+
+
+def test_a_page_run_once_per_task_names_its_task_in_its_title():
+    notebook = {"cells": [{"cell_type": "code", "source": "# not a title"},
+                          {"cell_type": "markdown", "source": ["# 03 · Training\n", "text"]},
+                          {"cell_type": "markdown", "source": "# another"}]}
+    book.name_task_in_title(notebook, "ordering")
+    assert notebook["cells"][1]["source"] == "# 03 · Training: ordering\ntext"
+    assert notebook["cells"][2]["source"] == "# another" and notebook["cells"][0]["source"] == "# not a title"

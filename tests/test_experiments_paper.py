@@ -53,8 +53,9 @@ def test_claims_are_confirmed_only_by_wins_beyond_the_spread():
     outcome = claims(runs(f1)).set_index("claim")["outcome"]
     assert outcome["TIMID beats PEL4VAD and the auto-encoder on both tasks"] == "confirmed"
     assert outcome["The full model has the best F1 of the ablation"] == "not confirmed"
-    drop = outcome["TIMID degrades least from simulation to the other domain (F1 drop)"]
-    assert drop == "not confirmed (not measured)"
+    shifted = outcome["Zero-shot on the other domain TIMID keeps the best F1 (ours: the shifted "
+                      "simulated domain, a stand-in for the real videos)"]
+    assert shifted == "not confirmed (not measured)"
 
 
 def test_one_seed_never_confirms_a_claim():
@@ -169,3 +170,10 @@ def test_with_the_runs_folder_each_comparison_is_a_paired_bootstrap_interval(tmp
     assert numbers.count("[win]") == 3
     with pytest.raises(ValueError, match="compares F1"):
         claims(runs(f1), dataset="d", runs=tmp_path, metric="AP")
+
+
+def test_the_summary_line_counts_the_confirmed_claims():
+    from timid.experiments.paper import claims_summary
+
+    checklist = pd.DataFrame({"outcome": ["confirmed", "not confirmed", "not confirmed (one seed)"]})
+    assert claims_summary(checklist, "tiny").startswith("**1 of 3 claims of the paper confirmed**")

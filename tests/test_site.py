@@ -35,16 +35,17 @@ def test_site_has_index_and_the_executed_walkthrough(tiny_site):
     assert all(c.get("execution_count") for c in executed["cells"] if c["cell_type"] == "code")
 
 
-def test_each_page_shows_its_injected_parameters_once_and_hides_the_defaults(tiny_site):
+def test_pages_hide_their_parameter_cells_and_fold_their_code(tiny_site):
     executed = json.loads((tiny_site / "book" / "notebooks" / "00_walkthrough.ipynb").read_text())
     tags = [c["metadata"].get("tags", []) for c in executed["cells"]]
     defaults = [t for t in tags if "parameters" in t]
     injected = [t for t in tags if "injected-parameters" in t]
     assert len(defaults) == 1 and "remove-cell" in defaults[0]
-    assert len(injected) == 1 and "remove-cell" not in injected[0]
+    assert len(injected) == 1 and "remove-cell" in injected[0]
     page = (tiny_site / "_build" / "html" / "book" / "notebooks" / "00_walkthrough.html").read_text()
-    assignment = '<span class="n">profile</span> <span class="o">=</span>'
-    assert page.count(assignment) == 1 and "# Parameters" in page
+    assert '<span class="n">profile</span> <span class="o">=</span>' not in page
+    assert "# Parameters" not in page and str(tiny_site) not in page  # no machine path
+    assert "tag_hide-input" in page  # code folded behind a toggle, still there to read
 
 
 def toc_pages(toc: dict) -> list[str]:

@@ -109,15 +109,33 @@ def _is_current(path: Path, fingerprint: str) -> bool:
 WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"  # a live widget: a progress bar here
 
 
+def name_task_in_title(notebook: dict, task: str) -> None:
+    """Append ``: <task>`` to the notebook's first heading (its page title)."""
+    for cell in notebook["cells"]:
+        if cell["cell_type"] != "markdown":
+            continue
+        lines = "".join(cell["source"]).split("\n")
+        if lines[0].startswith("# "):
+            cell["source"] = "\n".join([f"{lines[0]}: {task}", *lines[1:]])
+            return
+
+
 def _stamp(path: Path, fingerprint: str, parameters: dict[str, Any], seconds: float) -> None:
-    """Record what made the copy; hide the defaults cell (the site shows the injected one) and
-    drop the progress bars' widget outputs, which a saved notebook can only show frozen at
-    their first state (``0/164``)."""
+    """Record what made the copy (the parameters in its metadata); leave the parameter cells
+    (the defaults and papermill's, with this machine's paths) out of the site, fold every
+    other code cell's input behind a toggle (a page reads prose, figure, prose) unless it is
+    tagged already, and drop the progress bars' widget outputs, which a saved notebook can
+    only show frozen at their first state (``0/164``)."""
     notebook = json.loads(path.read_text(encoding="utf-8"))
+    if "task" in parameters:  # a page run once per task names its task in its title
+        name_task_in_title(notebook, parameters["task"])
     for cell in notebook["cells"]:
         tags = cell.setdefault("metadata", {}).setdefault("tags", [])
-        if "parameters" in tags and "remove-cell" not in tags:
-            tags.append("remove-cell")
+        if {"parameters", "injected-parameters"} & set(tags):
+            if "remove-cell" not in tags:
+                tags.append("remove-cell")
+        elif cell["cell_type"] == "code" and not any(t.startswith(("remove-", "hide-")) for t in tags):
+            tags.append("hide-input")
         if "outputs" in cell:
             cell["outputs"] = [o for o in cell["outputs"] if WIDGET_VIEW not in o.get("data", {})]
     notebook.setdefault("metadata", {})["timid"] = {

@@ -299,9 +299,15 @@ def claims(table: pd.DataFrame, tasks: tuple[str, ...] = ("mutex", "ordering"),
         claim("On Bridge TIMID beats PEL4VAD and the auto-encoder (ours: the simulated arm, "
               "a stand-in, not Bridge)", "Table I: Bridge F1 40.22 vs 13.33 / 8.67",
               [compare(timid, (b, baseline_variant), STAND_INS["Bridge"]) for b in baselines])
-    claim("TIMID degrades least from simulation to the other domain (F1 drop)",
-          "Table II: on real videos TIMID keeps the best F1 (26.76 vs at most 15.53)",
-          [compare(timid, (b, baseline_variant), t, "drop", higher_is_better=False)
-           for t in tasks for b in baselines])
+    claim("Zero-shot on the other domain TIMID keeps the best F1 (ours: the shifted "
+          "simulated domain, a stand-in for the real videos)",
+          "Table II: on real videos F1 26.76 vs 15.53 / 11.67",
+          [compare(timid, (b, baseline_variant), t, "shifted") for t in tasks for b in baselines])
     return pd.DataFrame(rows)
 
+
+def claims_summary(checklist: pd.DataFrame, profile: str) -> str:
+    """One line for the top of the results page: how many of the claims were confirmed."""
+    confirmed = int((checklist["outcome"] == "confirmed").sum())
+    return (f"**{confirmed} of {len(checklist)} claims of the paper confirmed** on our data at the "
+            f"`{profile}` profile (each claim and its intervals at the end of this page).")
