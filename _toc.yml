@@ -28,3 +28,4 @@ parts:
   - caption: Performance
     chapters:
       - file: book/performance
+      - file: book/notebooks/timings

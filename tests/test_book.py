@@ -97,3 +97,19 @@ def test_a_page_run_once_per_task_names_its_task_in_its_title():
     book.name_task_in_title(notebook, "ordering")
     assert notebook["cells"][1]["source"] == "# 03 · Training: ordering\ntext"
     assert notebook["cells"][2]["source"] == "# another" and notebook["cells"][0]["source"] == "# not a title"
+
+
+def test_the_timings_page_lists_each_executed_notebook_in_run_order(scratch_notebooks, tmp_path):
+    write_notebook(scratch_notebooks / "00_walkthrough.ipynb", "x = 1")
+    write_notebook(scratch_notebooks / "01_dataset.ipynb", "y = 2")
+    for stem in ("01_dataset", "00_walkthrough"):
+        book.execute(book.plan([stem])[0], tmp_path, {"profile": "tiny", "seed": 0})
+    copy = tmp_path / "book" / "notebooks" / "01_dataset.ipynb"
+    notebook = json.loads(copy.read_text())
+    notebook["metadata"]["timid"]["seconds"] = 75.5
+    copy.write_text(json.dumps(notebook))
+    page = book.write_timings(tmp_path).read_text()
+    rows = [line for line in page.splitlines() if line.startswith("| 0")]
+    assert [row.split(" | ")[0] for row in rows] == ["| 01_dataset", "| 00_walkthrough"]
+    assert rows[0] == "| 01_dataset | tiny | 1 min 15.5 s |"
+    assert "| **all notebooks** | | **1 min" in page

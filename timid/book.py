@@ -24,6 +24,7 @@ from typing import Any
 
 from timid import paths
 from timid.errors import TimidError
+from timid.io import atomic_write_text
 from timid.paths import REPO_ROOT
 from timid.profiles import get_profile
 
@@ -73,9 +74,14 @@ class NotebookRun:
         return NOTEBOOK_DIR / f"{self.stem}.ipynb"
 
 
+def every_run() -> list[NotebookRun]:
+    """Every notebook run of the book, in the order they execute."""
+    return [NotebookRun(stem, params) for stem, variants in NOTEBOOKS for params in variants]
+
+
 def plan(only: list[str] | None = None) -> list[NotebookRun]:
     """The runs to execute, in order; ``only`` keeps runs by stem or by run name."""
-    runs = [NotebookRun(stem, params) for stem, variants in NOTEBOOKS for params in variants]
+    runs = every_run()
     if only:
         known = {r.stem for r in runs} | {r.name for r in runs}
         unknown = [name for name in only if name not in known]
@@ -201,9 +207,45 @@ def stage_book_sources(out: Path) -> None:
             shutil.copy2(source, dest)
 
 
+TIMINGS_PAGE = "timings.md"  # written beside the executed notebooks, listed in _toc.yml
+
+
+def write_timings(out: Path) -> Path:
+    """The site's page of pipeline times: each executed notebook's wall time and profile, read
+    from its copy's metadata (:func:`_stamp`), in the order they run; a notebook skipped as
+    current keeps the time of the run that executed it, one not executed is left out."""
+    folder = out / "book" / "notebooks"
+    rows, total = [], 0.0
+    for run in every_run():
+        copy = folder / f"{run.name}.ipynb"
+        if not copy.exists():
+            continue
+        stamp = json.loads(copy.read_text(encoding="utf-8")).get("metadata", {}).get("timid", {})
+        seconds = float(stamp.get("seconds", 0.0))
+        total += seconds
+        rows.append(f"| {run.name} | {stamp.get('parameters', {}).get('profile', '?')} | "
+                    f"{_minutes(seconds)} |")
+    lines = ["# Pipeline times", "",
+             "What each notebook of the run that built this site took, wall time on its machine "
+             "(a notebook that was current and skipped keeps the time of the run that executed "
+             "it; `timid generate` and `timid extract` run inside notebooks 01 and 02).", "",
+             "| notebook | profile | wall time |", "| --- | --- | --- |", *rows,
+             f"| **all notebooks** | | **{_minutes(total)}** |", ""]
+    path = folder / TIMINGS_PAGE
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, "\n".join(lines))
+    return path
+
+
+def _minutes(seconds: float) -> str:
+    return f"{int(seconds // 60)} min {seconds % 60:04.1f} s"
+
+
 def build_site(out: Path) -> Path:
-    """Build the site of ``out`` with Jupyter Book (execution off); returns ``_build/html``."""
+    """Build the site of ``out`` with Jupyter Book (execution off), its pipeline times page
+    first (:func:`write_timings`); returns ``_build/html``."""
     stage_book_sources(out)
+    write_timings(out)
     jupyter_book = Path(sys.executable).with_name("jupyter-book")
     command = [str(jupyter_book), "build", str(out), "--quiet"]
     result = subprocess.run(command, capture_output=True, text=True)
