@@ -67,16 +67,17 @@ def test_one_seed_never_confirms_a_claim():
     assert "90.0 vs pel4vad/default 10.0" in row["ours (F1 %, mean ± std over seeds)"]
 
 
-def test_beside_puts_the_papers_number_and_ours_in_one_cell_and_says_why_ours_is_missing():
+def test_beside_puts_the_papers_number_beside_ours_and_says_why_ours_is_missing():
     from timid.experiments.paper import beside
     from timid.experiments.stats import aggregate
 
     table = runs({("timid", "full", "mutex"): [0.59, 0.61], ("timid", "full", "ordering"): [0.5, 0.5]})
     quoted = beside(table_i(), aggregate(table), reasons={("qwen2_5_vl", "zero_shot"): "no GPU"})
     rows = quoted.set_index(["data", "model"])
-    assert rows.loc[("mutex", "TIMID"), "F1 paper / ours"] == "49.10 / 60.0 ± 1.4"
+    assert rows.loc[("mutex", "TIMID"), "F1 paper"] == "49.10"
+    assert rows.loc[("mutex", "TIMID"), "F1 ours"] == "60.0 ± 1.4"
     assert rows.loc[("mutex", "Qwen 2.5"), "note"] == "no GPU"
-    assert rows.loc[("mutex", "Qwen 2.5"), "AP paper / ours"] == "35.60 / -"
+    assert (rows.loc[("mutex", "Qwen 2.5"), "AP paper"], rows.loc[("mutex", "Qwen 2.5"), "AP ours"]) == ("35.60", "-")
     assert rows.loc[("Bridge", "TIMID"), "note"] == "no such data here"
     real = beside(table_ii(), aggregate(table), domain="sim")
     assert list(real["our task"].unique()) == ["mutex", "ordering"]
@@ -92,8 +93,8 @@ def test_beside_puts_our_arm_stand_in_in_the_bridge_rows_and_says_it_is_not_brid
                            for seed, f1 in enumerate(f1s)])
     rows = beside(table_i(), aggregate(table), stand_ins=STAND_INS).set_index(["data", "model"])
     assert rows.loc[("Bridge", "TIMID"), "our task"] == "grasp"
-    assert rows.loc[("Bridge", "TIMID"), "F1 paper / ours"] == "40.22 / 40.0 ± 14.1"
-    assert rows.loc[("Bridge", "TIMID"), "AR paper / ours"] == "33.77 / 25.0 ± 0.0"
+    assert rows.loc[("Bridge", "TIMID"), "F1 ours"] == "40.0 ± 14.1"
+    assert rows.loc[("Bridge", "TIMID"), "AR ours"] == "25.0 ± 0.0"
     assert rows.loc[("Bridge", "TIMID"), "note"] == STAND_IN_NOTE
     assert rows.loc[("Bridge", "PEL4VAD"), "note"] == "not measured"  # a missing number says so
     assert rows.loc[("mutex", "TIMID"), "note"] == ""
@@ -177,3 +178,15 @@ def test_the_summary_line_counts_the_confirmed_claims():
 
     checklist = pd.DataFrame({"outcome": ["confirmed", "not confirmed", "not confirmed (one seed)"]})
     assert claims_summary(checklist, "tiny").startswith("**1 of 3 claims of the paper confirmed**")
+
+
+def test_by_metric_pairs_paper_and_ours_under_each_metric():
+    from timid.experiments.paper import beside, by_metric
+    from timid.experiments.stats import aggregate
+
+    table = runs({("timid", "full", "mutex"): [0.59, 0.61]})
+    shown = by_metric(beside(table_i(), aggregate(table)), ["data", "our task", "model"])
+    assert list(shown.columns) == [("", "our model"), ("AP", "paper"), ("AP", "ours"),
+                                   ("AR", "paper"), ("AR", "ours"), ("F1", "paper"),
+                                   ("F1", "ours"), ("", "note")]
+    assert shown.loc[("mutex", "mutex", "TIMID"), ("F1", "ours")] == "60.0 ± 1.4"

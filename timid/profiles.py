@@ -150,6 +150,9 @@ PROFILES: dict[str, Profile] = {
         # its best), against 0.62 for the next point. That sweep kept checkpoints by the lowest
         # loss (select="best"); the checkpoint is now the highest validation ROC-AUC (select="auc")
         # because the lowest loss kept an untrained epoch 0 of one seed; the sweep was not rerun.
+        # The loss stays the paper's (sparsity_weight 0). Chapter 10 shows what its contrastive
+        # term does on perfect perception and what a sparsity prior changes there; neither
+        # change was swept on validation for these features, so neither is chosen.
         train=TIMIDSettings(dropout=0.5),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
         # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2

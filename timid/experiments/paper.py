@@ -93,7 +93,8 @@ STAND_IN_NOTE = "ours: the simulated PyBullet arm, a stand-in, not BridgeData V2
 def beside(quoted: pd.DataFrame, summary: pd.DataFrame, domain: str = "sim",
            reasons: dict[tuple[str, str], str] | None = None,
            stand_ins: dict[str, str] | None = None) -> pd.DataFrame:
-    """A quoted table next to ours: per metric ``"paper / ours"`` (percent, ours mean ± std).
+    """A quoted table next to ours: per metric a ``"<metric> paper"`` and a ``"<metric> ours"``
+    column (percent, ours mean ± std; :func:`by_metric` shows them paired under each metric).
 
     A quoted row with a ``data`` column is matched to our task of that name, or to the
     task ``stand_ins`` names for it (its note then says so); a table without one
@@ -109,7 +110,7 @@ def beside(quoted: pd.DataFrame, summary: pd.DataFrame, domain: str = "sim",
         for task in [stand_ins.get(row["data"], row["data"])] if "data" in row else tasks:
             line = {"data": row.get("data", "real videos"),
                     "our task": task if task in tasks else "-",
-                    "model": row["model"], "ours": f"{model}/{variant}"}
+                    "model": row["model"], "our model": f"{model}/{variant}"}
             note = ""
             for metric in ("AP", "AR", "F1"):
                 found = _row(summary, model, variant, task, domain, metric)
@@ -117,12 +118,22 @@ def beside(quoted: pd.DataFrame, summary: pd.DataFrame, domain: str = "sim",
                     note = "no such data here"
                 elif found is None:
                     note = reasons.get((model, variant), "not measured")
-                line[f"{metric} paper / ours"] = (f"{row[metric]:.2f} / "
-                                                  f"{'-' if found is None else _text(found)}")
+                line[f"{metric} paper"] = f"{row[metric]:.2f}"
+                line[f"{metric} ours"] = "-" if found is None else _text(found)
             if row.get("data") in stand_ins and not note:
                 note = STAND_IN_NOTE
             out.append(line | {"note": note})
     return pd.DataFrame(out)
+
+
+def by_metric(table: pd.DataFrame, index: list[str]) -> pd.DataFrame:
+    """:func:`beside`'s table to read: ``index`` as rows, ``paper`` and ``ours`` paired under
+    each metric, the other columns (the note) under ``""``."""
+    shown = table.set_index(index)
+    shown.columns = pd.MultiIndex.from_tuples(
+        [tuple(c.rsplit(" ", 1)) if c.endswith((" paper", " ours")) else ("", c)
+         for c in shown.columns])
+    return shown
 
 
 def arm_difference(arm) -> str:
