@@ -180,13 +180,17 @@ def test_the_summary_line_counts_the_confirmed_claims():
     assert claims_summary(checklist, "tiny").startswith("**1 of 3 claims of the paper confirmed**")
 
 
-def test_by_metric_pairs_paper_and_ours_under_each_metric():
+def test_by_metric_pairs_paper_and_ours_under_each_metric_with_notes_as_footnotes():
     from timid.experiments.paper import beside, by_metric
     from timid.experiments.stats import aggregate
 
     table = runs({("timid", "full", "mutex"): [0.59, 0.61]})
-    shown = by_metric(beside(table_i(), aggregate(table)), ["data", "our task", "model"])
-    assert list(shown.columns) == [("", "our model"), ("AP", "paper"), ("AP", "ours"),
-                                   ("AR", "paper"), ("AR", "ours"), ("F1", "paper"),
-                                   ("F1", "ours"), ("", "note")]
+    quoted = beside(table_i(), aggregate(table), reasons={("qwen2_5_vl", "zero_shot"): "no GPU"})
+    shown, notes = by_metric(quoted, ["data", "our task", "model"])
+    assert list(shown.columns) == [("AP", "paper"), ("AP", "ours"), ("AR", "paper"),
+                                   ("AR", "ours"), ("F1", "paper"), ("F1", "ours"), ("", "note")]
     assert shown.loc[("mutex", "mutex", "TIMID"), ("F1", "ours")] == "60.0 ± 1.4"
+    footnotes = dict(line.split(". ", 1) for line in notes.splitlines())
+    marks = {mark.strip("[]") for mark in shown[("", "note")] if mark}
+    assert set(footnotes) == marks and footnotes["1"]
+    assert footnotes[shown.loc[("mutex", "mutex", "Qwen 2.5"), ("", "note")].strip("[]")] == "no GPU"

@@ -126,14 +126,16 @@ def beside(quoted: pd.DataFrame, summary: pd.DataFrame, domain: str = "sim",
     return pd.DataFrame(out)
 
 
-def by_metric(table: pd.DataFrame, index: list[str]) -> pd.DataFrame:
+def by_metric(table: pd.DataFrame, index: list[str]) -> tuple[pd.DataFrame, str]:
     """:func:`beside`'s table to read: ``index`` as rows, ``paper`` and ``ours`` paired under
-    each metric, the other columns (the note) under ``""``."""
-    shown = table.set_index(index)
+    each metric, each note a footnote mark (``[k]``); and the footnotes, as Markdown."""
+    notes = list(dict.fromkeys(n for n in table["note"] if n))
+    shown = table.drop(columns=["our model"]).assign(
+        note=[f"[{notes.index(n) + 1}]" if n else "" for n in table["note"]]).set_index(index)
     shown.columns = pd.MultiIndex.from_tuples(
         [tuple(c.rsplit(" ", 1)) if c.endswith((" paper", " ours")) else ("", c)
          for c in shown.columns])
-    return shown
+    return shown, "\n".join(f"{k}. {note}" for k, note in enumerate(notes, start=1))
 
 
 def arm_difference(arm) -> str:
