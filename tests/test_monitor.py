@@ -295,7 +295,7 @@ def test_monitor_raw_frames_on_stdin(checkpoint, video, small_backbone, monkeypa
     raw = b"".join(cv2.cvtColor(f, cv2.COLOR_BGR2RGB).tobytes() for f in frames)
     monkeypatch.setattr("sys.stdin", type("Stdin", (), {"buffer": io.BytesIO(raw[:-10])})())
     height, width = frames[0].shape[:2]
-    assert main(["monitor", "-", "--size", f"{width}x{height}", "--fps", "8", "--task", "mutex",
+    assert main(["monitor", "-", "--size", f"{width}x{height}", "--fps", "8",  # task: the ckpt's
                  "--ckpt", str(checkpoint), "--quiet"]) == 2
     summary = capsys.readouterr().out.splitlines()[-1]
     # the truncated last frame breaks the stream: 3 complete segments, the summary, exit 2

@@ -13,7 +13,7 @@ from test_data import BACKBONE, ENCODER, make_feature_tree
 from timid import paths, tasksets
 from timid.cli import main
 from timid.data import LoadedVideo, load_training_data
-from timid.engine import evaluate, load, train
+from timid.engine import evaluate, load, scoring_task, train
 from timid.errors import TimidError
 
 TRAIN = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER, progress=False)
@@ -140,6 +140,15 @@ def test_held_out_task_is_tested_alone_with_its_prompts(root):
     np.testing.assert_array_equal(module.task_prompts[module.prompt_tasks.index("ordering")],
                                   ordering)
     assert load(result.best_checkpoint, task="ordering") is not None
+
+
+def test_the_task_scored_is_the_checkpoints_own_and_a_model_of_several_asks_which(root, all_run):
+    several = load(all_run.best_checkpoint)
+    with pytest.raises(TimidError, match=r"several tasks \(mutex, ordering\); say which with --task"):
+        scoring_task(several, all_run.best_checkpoint)
+    assert scoring_task(several, all_run.best_checkpoint, "ordering") == "ordering"
+    one = train("synth", "mutex", out=root / "one-task", data_root=root, epochs=1, **TRAIN)
+    assert scoring_task(load(one.best_checkpoint), one.best_checkpoint) == "mutex"
 
 
 def test_a_checkpoint_of_one_task_refuses_another(root):

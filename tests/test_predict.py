@@ -89,7 +89,8 @@ def test_cli_at_the_default_threshold_on_a_planted_profile(checkpoint, video, fe
                                                            monkeypatch, planted, printed):
     monkeypatch.setattr(type(load(checkpoint)), "score_video", lambda self, item: planted)
     out = tmp_path / "pred"
-    assert main(["predict", str(video), "--task", "mutex", "--ckpt", str(checkpoint), "--out", str(out)]) == 0
+    # no --task: the checkpoint was trained for one and says which
+    assert main(["predict", str(video), "--ckpt", str(checkpoint), "--out", str(out)]) == 0
     table = pd.read_csv(out / "clip.probabilities.csv")
     assert list(table.columns) == ["frame", "time_s", "probability"]
     assert table["frame"].tolist() == list(range(N_FRAMES))

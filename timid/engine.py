@@ -303,6 +303,18 @@ def prompt_tasks(module: MistakeModel) -> tuple[str, ...]:
     return tuple(getattr(module, "prompt_tasks", ()))
 
 
+def scoring_task(module: MistakeModel, ckpt: str | os.PathLike, task: str | None = None) -> str:
+    """The task a video is scored for: ``task`` when given, else the one the checkpoint was
+    trained on; a checkpoint of several tasks needs ``task`` (a one-line error naming them)."""
+    if task is not None:
+        return task
+    tasks = prompt_tasks(module)
+    if len(tasks) > 1:
+        raise TimidError(f"{ckpt}: a model of several tasks ({', '.join(tasks)}); "
+                         "say which with --task")
+    return tasks[0] if tasks else module.task
+
+
 def save_test_scores(path: Path, scored: dict[str, list[VideoScores]]) -> None:
     """Each test video's segment probabilities and segment truth, per test set: what a paired
     comparison of two runs on the same videos reads (:mod:`timid.experiments.bootstrap`)."""
@@ -395,7 +407,8 @@ def evaluate(ckpt: str | os.PathLike, dataset: str, domain: str | None = None,
 def predict(video: str | os.PathLike, ckpt: str | os.PathLike, task: str | None = None,
             threshold: float = DEFAULT_THRESHOLD, fps: float | None = None) -> Prediction:
     """Frame mistake probabilities of a video file, from a checkpoint alone; its intervals in
-    seconds at ``fps``, else the video's own (checked) rate, else the checkpoint's.
+    seconds at ``fps``, else the video's own (checked) rate, else the checkpoint's. ``task``:
+    the checkpoint's own by default (:func:`scoring_task`).
 
     A features model: the video is cut into the same segments and embedded by the
     backbone its checkpoint names (:func:`timid.features.backbones.backbone_from_metadata`).
@@ -406,6 +419,7 @@ def predict(video: str | os.PathLike, ckpt: str | os.PathLike, task: str | None 
 
     video = Path(video)
     module = load(ckpt, task=task)
+    task = scoring_task(module, ckpt, task)
     meta = module.feature_meta
     fps = video_fps(video, meta.get("fps", 16), fps)  # an implausible rate stops before the work
     length = int(meta.get("segment_length", 16))
@@ -421,8 +435,8 @@ def predict(video: str | os.PathLike, ckpt: str | os.PathLike, task: str | None 
         n_frames = sum(1 for _ in iter_frames(capture))
         capture.release()
         features = None
-    item = LoadedVideo(video.stem, -1, features, None, video, "", length, task or "")
+    item = LoadedVideo(video.stem, -1, features, None, video, "", length, task)
     probabilities = module.score_video(item)
     frames = segments_to_frames(probabilities, n_frames, length)
-    return Prediction(video, module.task, fps, frames, threshold,
+    return Prediction(video, task, fps, frames, threshold,
                       mistake_intervals(frames, fps, threshold))

@@ -65,6 +65,15 @@ def add_task_argument(parser: argparse.ArgumentParser, required: bool = True) ->
     parser.add_argument("--task", required=required, choices=tuple(TASKS))
 
 
+def add_scored_task_argument(parser: argparse.ArgumentParser) -> None:
+    """``--task`` of a command that scores with a checkpoint: the checkpoint's own by default."""
+    from timid.specs import TASKS
+
+    parser.add_argument("--task", default=None, choices=tuple(TASKS),
+                        help="task to score for (default: the checkpoint's; needed only for a "
+                             "model of several tasks)")
+
+
 def add_model_argument(parser: argparse.ArgumentParser, variants: bool = False) -> None:
     """``--model`` from the model registry (and ``--variant``, checked per model by the engine)."""
     from timid.models import MODELS, all_variants

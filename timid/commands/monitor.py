@@ -13,7 +13,7 @@ exits with status 2 (1 for an error of the machine).
 
 from __future__ import annotations
 
-from timid.commands import positive_int, positive_number, probability
+from timid.commands import add_scored_task_argument, positive_int, positive_number, probability
 from timid.monitor.scoring import SCORERS
 
 HELP = "score a live video segment by segment and raise an alarm on a mistake"
@@ -21,7 +21,7 @@ HELP = "score a live video segment by segment and raise an alarm on a mistake"
 
 def add_arguments(parser) -> None:
     parser.add_argument("source", help="video file, camera index, or - for raw frames on stdin")
-    parser.add_argument("--task", required=True, choices=("mutex", "ordering"))
+    add_scored_task_argument(parser)
     parser.add_argument("--ckpt", required=True, help="checkpoint written by timid train")
     parser.add_argument("--jsonl", default=None, metavar="FILE", help="also write events here")
     parser.add_argument("--threshold", type=probability, default=None,

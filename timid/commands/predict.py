@@ -8,14 +8,14 @@ mistake happens and when (seconds).
 
 from __future__ import annotations
 
-from timid.commands import add_task_argument, positive_number, probability
+from timid.commands import add_scored_task_argument, positive_number, probability
 
 HELP = "frame-by-frame mistake probabilities for a video file"
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("video", help="video file (e.g. .mp4)")
-    add_task_argument(parser)
+    add_scored_task_argument(parser)
     parser.add_argument("--ckpt", required=True, help="checkpoint written by timid train")
     parser.add_argument("--out", default=".", metavar="DIR", help="output folder (default: .)")
     parser.add_argument("--threshold", type=probability, default=None,

@@ -69,7 +69,7 @@ def alarm_for(module, **given: float | int | None) -> tuple[Alarm, tuple[str, ..
     return Alarm(**settings), notes
 
 
-def open_session(ckpt: str | os.PathLike, task: str, source: str, *, mode: str = "causal",
+def open_session(ckpt: str | os.PathLike, task: str | None, source: str, *, mode: str = "causal",
                  threshold: float | None = None, hysteresis: float | None = None,
                  fall: int | None = None, fps: float | None = None, size: str | None = None,
                  pixel_format: str = "rgb24", **source_options: Any) -> Session:
@@ -78,12 +78,13 @@ def open_session(ckpt: str | os.PathLike, task: str, source: str, *, mode: str =
     ``mode``: a key of :data:`~timid.monitor.scoring.SCORERS`. The alarm is the
     checkpoint's; ``threshold``, ``hysteresis`` and ``fall`` replace its settings when given.
     """
-    from timid.engine import load
+    from timid.engine import load, scoring_task
     from timid.features.backbones import backbone_from_metadata
 
     if mode not in SCORERS:
         raise TimidError(f"unknown mode {mode!r} (choose from: {', '.join(SCORERS)})")
     module = load(ckpt, task=task)
+    task = scoring_task(module, ckpt, task)
     meta = module.feature_meta
     if module.inputs != "features" or not meta.get("backbone"):
         raise TimidError(f"{ckpt}: the checkpoint does not name its feature backbone")
