@@ -20,11 +20,11 @@ parts:
       - file: book/notebooks/05_ablations
       - file: book/notebooks/06_baselines
       - file: book/notebooks/07_qualitative
-      - file: book/notebooks/09_multitask
-      - file: book/notebooks/10_signal
+      - file: book/notebooks/08_multitask
+      - file: book/notebooks/09_signal
   - caption: Results
     chapters:
-      - file: book/notebooks/08_results
+      - file: book/notebooks/results
   - caption: Performance
     chapters:
       - file: book/performance

@@ -2,8 +2,10 @@
 
 It opens a page, waits for the load event and for MathJax to finish, and reports
 what a reader would see: every failed request (a missing image, video, script or
-style), the images and videos and whether they decoded, the math elements and
-whether MathJax typeset them, and code blocks wider than their box.
+style), the images and videos and whether they decoded, whether each video plays,
+the math elements and whether MathJax typeset them, code blocks wider than their box,
+tables wider than the text column, how far the page runs past the screen's width, the
+page's heading, its text and its "next" link.
 """
 
 from __future__ import annotations
@@ -31,11 +33,33 @@ INSPECT = """(() => {
   const wide = [...document.querySelectorAll('article pre')]
       .filter(p => p.scrollWidth > p.clientWidth + 2)
       .map(p => p.textContent.split('\\n').reduce((a, b) => a.length >= b.length ? a : b).slice(0, 100));
+  const column = document.querySelector('article');
+  const wideTables = [...document.querySelectorAll('article table')]
+      .filter(t => column && t.getBoundingClientRect().width > column.clientWidth + 2)
+      .map(t => `${Math.round(t.getBoundingClientRect().width)} px in a ${column.clientWidth} px column: `
+                + t.innerText.slice(0, 60).replace(/\\s+/g, ' '));
+  const heading = document.querySelector("article h1");
+  const next = document.querySelector('a.right-next');
   return {title: document.title, media: media.concat(videos), math: math.length,
           typeset: math.filter(m => m.querySelector('mjx-container')).length,
           raw_math: math.filter(m => !m.querySelector('mjx-container')).map(m => m.textContent.slice(0, 60)),
-          wide_code: wide, text: document.body.innerText.length};
+          wide_code: wide, wide_tables: wideTables, text: document.body.innerText.length,
+          shown_text: document.body.innerText, heading: heading ? heading.textContent.replace(/#$/, '').trim() : '',
+          next: next ? next.href : null,
+          page_overflow: document.documentElement.scrollWidth - window.innerWidth};
 })()"""
+
+# Plays every <video> (muted) for a moment: did it start, and did its clock advance?
+PLAY_VIDEOS = """Promise.all([...document.querySelectorAll('video')].map(v => new Promise(done => {
+  const src = (v.currentSrc || '').slice(0, 60);
+  const timer = setTimeout(() => done({src, played: false, why: 'no progress in 10 s'}), 10000);
+  v.muted = true;
+  const start = v.currentTime;
+  v.play().then(() => setTimeout(() => { clearTimeout(timer); v.pause();
+      done({src, played: v.currentTime > start && !v.error, controls: v.controls,
+            why: v.error ? String(v.error.message) : 'its time did not advance'}); }, 800),
+    err => { clearTimeout(timer); done({src, played: false, why: String(err)}); });
+})))"""
 
 WAIT_MATHJAX = """new Promise(done => {
   const start = Date.now();
@@ -113,6 +137,7 @@ class Chromium:
             self.events.append(json.loads(self.socket.recv()))
         mathjax_done = self.evaluate(WAIT_MATHJAX)
         report = self.evaluate(INSPECT) | {"mathjax_done": mathjax_done}
+        report["played"] = self.evaluate(PLAY_VIDEOS)
         self.call("Runtime.evaluate", expression="0")  # collect events that are still queued
         sent = {e["params"]["requestId"]: e["params"]["request"]["url"] for e in self.events
                 if e.get("method") == "Network.requestWillBeSent"}
@@ -130,6 +155,11 @@ class Chromium:
             screenshot.parent.mkdir(parents=True, exist_ok=True)
             screenshot.write_bytes(base64.b64decode(shot["data"]))
         return report
+
+    def viewport(self, width: int, height: int, mobile: bool = False) -> None:
+        """Lay pages out as a screen of ``width`` x ``height`` CSS pixels (a phone: mobile)."""
+        self.call("Emulation.setDeviceMetricsOverride", width=width, height=height,
+                  deviceScaleFactor=1, mobile=mobile)
 
     def close(self) -> None:
         try:

@@ -30,7 +30,7 @@ def test_plan_follows_the_data_flow_and_runs_training_once_per_task():
     names = [run.name for run in book.plan()]
     assert names[:4] == ["01_dataset", "02_features", "03_train_mutex", "03_train_ordering"]
     assert names[4:11] == ["04_sim2real", "05_ablations", "06_baselines", "07_qualitative",
-                           "09_multitask", "10_signal", "08_results"]
+                           "08_multitask", "09_signal", "results"]
     # the walkthrough and the intro show a trained model, so they run after the chapters
     assert names[11:] == ["00_walkthrough", "intro"]
 

@@ -201,6 +201,8 @@ def test_training_figures_and_tables(trained):
     assert len(plot_training_curves(log).axes) == 2
     table = metrics_table(result.metrics)
     assert table.loc["sim", "AP (%)"] == pytest.approx(100 * result.metrics["sim"]["AP"])
+    assert table.loc["sim", "video ROC-AUC (%)"] == pytest.approx(
+        100 * result.metrics["sim"]["video_roc_auc"])
     module = load(result.best_checkpoint)
     _, scored = evaluate_tests(module, domain_test_sets(module, "synth", data_root=root))
     chosen = pick_videos(scored["sim"], 3)

@@ -144,3 +144,34 @@ def test_display_table_shows_mean_std_in_percent_and_the_seed_count():
     assert table.loc["a", "F1 (%)"] == f"60.0 ± {100 * np.std([0.5, 0.7], ddof=1):.1f}"
     assert table.loc["b", "F1 (%)"] == "40.0" and table.loc["b", "seeds"] == 1
     assert mean_std(float("nan"), 0.0, 3) == "n/a"
+
+
+def test_findings_say_in_words_whom_the_reference_beats_and_whom_it_cannot_be_told_from():
+    from timid.experiments.report import findings, versus
+
+    values = {("a", 0): 0.60, ("a", 1): 0.62, ("b", 0): 0.30, ("b", 1): 0.32,
+              ("c", 0): 0.55, ("c", 1): 0.70, ("d", 0): 0.90, ("d", 1): 0.91}
+    text = findings(versus(aggregate(tidy(values)), ("a", "v")), "F1")
+    assert text.startswith("On mutex, a/v's F1 is 61.0 ± 1.4: better than b/v (31.0 ± 1.4); "
+                           "worse than d/v (90.5 ± 0.7); not told apart over the seeds from c/v "
+                           "(62.5 ± 10.6).")
+    assert text.endswith("2 of 3 comparisons are decided beyond the seeds' spread (1 better, "
+                         "1 worse).")
+    one = findings(versus(aggregate(tidy({("a", 0): 0.6, ("b", 0): 0.3})), ("a", "v")), "F1")
+    assert "on one seed beside b/v (30.0)" in one and one.endswith("none of these comparisons is decided.")
+    assert findings(versus(aggregate(tidy({("b", 0): 0.3})), ("a", "v")), "F1").startswith("Nothing")
+
+
+def test_run_findings_read_the_gap_between_telling_videos_apart_and_finding_the_mistake():
+    from timid.experiments.report import run_findings
+
+    metrics = {"sim": {"F1": 0.25, "roc_auc": 0.70, "video_roc_auc": 0.95},
+               "shifted": {"F1": 0.10, "roc_auc": 0.60, "video_roc_auc": 0.80}}
+    text = run_findings("mutex", metrics)
+    assert text.startswith("Trained on mutex with one label a video, TIMID reaches on the sim test "
+                           "set F1 25.0 %, frame ROC-AUC 70.0 % and video ROC-AUC 95.0 %; on the "
+                           "shifted test set F1 10.0 %")
+    assert "(25 points between the two ROC-AUCs)" in text
+    close = run_findings("mutex", {"sim": {"F1": 0.5, "roc_auc": 0.9, "video_roc_auc": 0.93}})
+    assert close.endswith("within 3 points: where it tells the videos apart, it also finds the "
+                          "mistake inside them.")

@@ -1,4 +1,4 @@
-"""Chapter 09's logic: its grid, tables by hand, the prompt encoders, and one video under two rules."""
+"""Chapter 08's logic: its grid, tables by hand, the prompt encoders, and one video under two rules."""
 
 from __future__ import annotations
 

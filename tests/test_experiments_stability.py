@@ -107,7 +107,7 @@ def test_the_losses_compared_are_the_papers_and_two_single_changes():
 
 
 def test_the_table_trains_every_loss_on_perfect_perception_and_reads_each_run(tiny_site, tmp_path):
-    """On the tiny site's data (its chapter 10 extracted the trace features): one row a loss,
+    """On the tiny site's data (its chapter 09 extracted the trace features): one row a loss,
     task and seed, each with its validation and test reading; a second call reads them back."""
     data = tiny_site / "data"
     table = stability.stability_table("tiny", 1, tmp_path / "runs", data, jobs=1)

@@ -153,6 +153,6 @@ def test_losses_of_each_rung_and_the_largest_named():
     assert signal.losses(ladder, "mutex") == {"perception": 40.0, "supervision": 30.0,
                                               "features": 50.0}
     assert signal.largest_loss(ladder, "mutex") == (
-        "mutex: the most is lost between perfect perception and the real features (the best "
+        "On mutex, the most is lost between perfect perception and the real features (the best "
         "F1 of each), 50 points (against perception 40, supervision 30).")
-    assert signal.largest_loss(ladder, "ordering") == "ordering: no rung measured."
+    assert signal.largest_loss(ladder, "ordering") == "On ordering, no rung was measured."

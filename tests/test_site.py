@@ -2,14 +2,18 @@
 
 The browser test opens every page of the built site in headless Chromium and
 checks what a reader would see: no failed request (every figure, embedded video,
-script and style loads), no request leaving the machine (MathJax is served with
-the site), every formula typeset, no code block wider than the page. A
-screenshot of each page is kept under ``test-artefacts/site/`` (or
+script and style loads), every video plays and has controls, no request leaving the
+machine (MathJax is served with the site), every formula typeset, no code block
+wider than the page, no table wider than the text column, no machine path, and at a
+phone's width no page wider than the screen (wide tables scroll inside their box);
+the chapters are numbered and "next" runs in their order. A screenshot of each page
+(and its phone view under ``phone/``) is kept under ``test-artefacts/site/`` (or
 ``$TIMID_ARTEFACTS/site/``).
 """
 
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -67,6 +71,10 @@ def chromium_binary():
     pytest.skip("Chromium not found: install it with `apt-get install -y chromium` to run this test")
 
 
+PHONE = (390, 844)
+NUMBERED = re.compile(r"(\d\d) ·")
+
+
 def test_every_page_renders_in_headless_chromium_with_figures_videos_and_math(tiny_site, tmp_path):
     browser = chromium_binary()
     html = tiny_site / "_build" / "html"
@@ -75,7 +83,8 @@ def test_every_page_renders_in_headless_chromium_with_figures_videos_and_math(ti
     artefacts = Path(os.environ.get("TIMID_ARTEFACTS", REPO_ROOT / "test-artefacts")) / "site"
     shutil.rmtree(artefacts, ignore_errors=True)  # screenshots of this build only
     chrome = Chromium(browser, tmp_path / "profile")
-    problems, seen = [], {}
+    problems, seen, phone = [], {}, {}
+    machine_paths = {str(tiny_site), str(tiny_site.resolve()), str(REPO_ROOT)}
     try:
         for page in pages:
             file = html / f"{page}.html"
@@ -85,22 +94,59 @@ def test_every_page_renders_in_headless_chromium_with_figures_videos_and_math(ti
             for kind, items in (("failed request", report["failed"]),
                                 ("request leaving the machine", report["external"]),
                                 ("untypeset math", report["raw_math"]),
-                                ("code wider than the page", report["wide_code"])):
+                                ("code wider than the page", report["wide_code"]),
+                                ("table wider than its column", report["wide_tables"])):
                 problems += [f"{page}: {kind}: {item}" for item in items]
             problems += [f"{page}: {m['kind']} did not load: {m['src']}"
                          for m in report["media"] if not m["ok"]]
+            problems += [f"{page}: a video did not play ({v['why']}): {v['src']}"
+                         for v in report["played"] if not v["played"]]
+            problems += [f"{page}: a video without controls" for v in report["played"]
+                         if v["played"] and not v["controls"]]
+            source = file.read_text()
+            problems += [f"{page}: shows the machine path {path}" for path in machine_paths
+                         if path in source]
             if report["math"] and not report["mathjax_done"]:
                 problems.append(f"{page}: MathJax did not finish")
             if report["text"] < 200:
                 problems.append(f"{page}: nearly empty ({report['text']} characters)")
+        chrome.viewport(*PHONE, mobile=True)
+        for page in pages:
+            phone[page] = chrome.open((html / f"{page}.html").as_uri(),
+                                      artefacts / "phone" / f"{page.replace('/', '__')}.png")
+            if phone[page]["page_overflow"] > 2:
+                problems.append(f"{page}: at {PHONE[0]} px the page runs "
+                                f"{phone[page]['page_overflow']} px past the screen")
     finally:
         chrome.close()
     assert not problems, "\n".join(problems)
     assert sum(r["typeset"] for r in seen.values()) > 0, "no page has typeset math"
     figures = {p: sum(m["kind"] == "img" for m in r["media"]) for p, r in seen.items()}
     for page in ("intro", "01_dataset", "03_train_mutex", "04_sim2real", "05_ablations",
-                 "06_baselines", "07_qualitative", "09_multitask", "10_signal"):
+                 "06_baselines", "07_qualitative", "08_multitask", "09_signal"):
         assert figures[f"book/notebooks/{page}"] > 0, f"{page} shows no figure"
-    animated = [m for m in seen["book/notebooks/07_qualitative"]["media"] if m.get("animated")]
-    assert animated and all(m["ok"] for m in animated), "chapter 07 plays no animation"
+    assert seen["book/notebooks/07_qualitative"]["played"], "chapter 07 plays no video"
     assert all((artefacts / f"{p.replace('/', '__')}.png").stat().st_size > 10_000 for p in pages)
+
+
+def test_pages_are_numbered_and_next_runs_in_the_order_of_the_chapters(tiny_site, tmp_path):
+    html = tiny_site / "_build" / "html"
+    pages = toc_pages(yaml.safe_load((REPO_ROOT / "_toc.yml").read_text()))
+    chrome = Chromium(chromium_binary(), tmp_path / "profile")
+    try:
+        seen = [chrome.open((html / f"{page}.html").as_uri()) for page in pages]
+    finally:
+        chrome.close()
+    numbers = []
+    for page, report in zip(pages, seen):
+        stem = page.rsplit("/", 1)[-1]
+        if found := re.match(r"\d\d(?=_)", stem):
+            assert NUMBERED.match(report["heading"]) and report["heading"][:2] == found[0], \
+                f"{page}: its title {report['heading']!r} lacks its number {found[0]}"
+        if heading := NUMBERED.match(report["heading"]):
+            numbers.append(int(heading[1]))
+    assert numbers == sorted(numbers) and set(numbers) == set(range(max(numbers) + 1)), numbers
+    assert seen[-1]["next"] is None
+    for page, report, following in zip(pages, seen, pages[1:]):
+        assert report["next"] == (html / f"{following}.html").as_uri(), \
+            f"{page}: 'next' leads to {report['next']}, not {following}"

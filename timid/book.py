@@ -43,9 +43,9 @@ NOTEBOOKS: tuple[tuple[str, tuple[dict[str, Any], ...]], ...] = (
     ("05_ablations", ({},)),
     ("06_baselines", ({},)),
     ("07_qualitative", ({},)),
-    ("09_multitask", ({},)),
-    ("10_signal", ({},)),
-    ("08_results", ({},)),
+    ("08_multitask", ({},)),
+    ("09_signal", ({},)),
+    ("results", ({},)),
     # The site's first pages run last: they show an execution scored by TIMID.
     ("00_walkthrough", ({},)),
     ("intro", ({},)),

@@ -87,7 +87,7 @@ class ExperimentConfig:
 
     seeds: int = 3  # training seeds of every configuration (the data are generated once)
     ablation_tasks: tuple[str, ...] | None = None  # tasks of the ablations; None: every task
-    # timid_pseudo's synthesis variants in chapter 09's normal-only comparison; None: every one
+    # timid_pseudo's synthesis variants in chapter 08's normal-only comparison; None: every one
     synthesis: tuple[str, ...] | None = None
     jobs: int = 1  # training cells run at once, each in its own process (timid.experiments.grid)
 
@@ -150,7 +150,7 @@ PROFILES: dict[str, Profile] = {
         # its best), against 0.62 for the next point. That sweep kept checkpoints by the lowest
         # loss (select="best"); the checkpoint is now the highest validation ROC-AUC (select="auc")
         # because the lowest loss kept an untrained epoch 0 of one seed; the sweep was not rerun.
-        # The loss stays the paper's (sparsity_weight 0). Chapter 10 shows what its contrastive
+        # The loss stays the paper's (sparsity_weight 0). Chapter 09 shows what its contrastive
         # term does on perfect perception and what a sparsity prior changes there; neither
         # change was swept on validation for these features, so neither is chosen.
         train=TIMIDSettings(dropout=0.5),

@@ -1,4 +1,4 @@
-"""Chapter 09, one model for many rules: its grid, its tables and the video that two rules judge apart.
+"""Chapter 08, one model for many rules: its grid, its tables and the video that two rules judge apart.
 
 The grid (each cell a training run of :mod:`timid.experiments.grid`, so finished cells
 are read back and chapters share runs):

@@ -89,7 +89,7 @@ def arm_models() -> list[tuple[str, str]]:
 
 
 def ladder(profile: str) -> list[Cell]:
-    """Chapter 10's model rungs: the comparison's cells of every model that reads features
+    """Chapter 09's model rungs: the comparison's cells of every model that reads features
     (the same cells on the profile's backbone and, with another ``backbone`` option, on
     the trace backbone)."""
     from timid.models import get_model

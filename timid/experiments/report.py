@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from timid.experiments.stats import mean_std, pivot, verdict, versus_chance
+from timid.experiments.stats import LOSS, NOISE, ONE_SEED, WIN, mean_std, pivot, verdict, versus_chance
 
 #: The columns of :func:`release_table`.
 RELEASE_COLUMNS = {"AP": "AP (%)", "AR": "AR (%)", "F1": "F1 (%)", "pr_auc": "PR-AUC (%)",
@@ -68,13 +68,54 @@ def releases_against_defaults(summary: pd.DataFrame, releases, metric: str = "F1
     return pd.concat(parts, ignore_index=True)
 
 
-def bullets(verdicts: pd.DataFrame, what: str) -> str:
-    """The rows of :func:`versus` as a Markdown list, one comparison per line."""
+#: How a sentence of :func:`findings` reads each verdict of :func:`versus`.
+VERDICT_WORDS = {WIN: "better than", LOSS: "worse than",
+                 NOISE: "not told apart over the seeds from", ONE_SEED: "on one seed beside"}
+
+
+def findings(verdicts: pd.DataFrame, what: str) -> str:
+    """The rows of :func:`versus` as sentences, one a task: the reference's ``what``, the
+    configurations it is better or worse than or cannot be told from, then the count of
+    verdicts over all tasks."""
     if verdicts.empty:
-        return "- nothing to compare (a configuration was not measured)"
+        return f"Nothing to compare on {what}: a configuration was not measured at this profile."
     reference = verdicts.columns[2]
-    return "\n".join(f"- {r['task']}: {what} of {reference} {r[reference]} vs {r['against']} "
-                     f"{r['other']}: **{r['verdict']}**" for _, r in verdicts.iterrows())
+    sentences = []
+    for task, rows in verdicts.groupby("task", sort=False):
+        parts = []
+        for word, phrase in VERDICT_WORDS.items():
+            picked = rows[rows["verdict"] == word]
+            if len(picked):
+                others = ", ".join(f"{r['against']} ({r['other']})" for _, r in picked.iterrows())
+                parts.append(f"{phrase} {others}")
+        sentences.append(f"On {task}, {reference}'s {what} is {rows[reference].iloc[0]}: "
+                         f"{'; '.join(parts)}.")
+    counts = verdicts["verdict"].value_counts()
+    decided = int(counts.get(WIN, 0) + counts.get(LOSS, 0))
+    if counts.get(ONE_SEED, 0) == len(verdicts):
+        sentences.append("With one seed, none of these comparisons is decided.")
+    else:
+        sentences.append(f"{decided} of {len(verdicts)} comparisons are decided beyond the seeds' "
+                         f"spread ({int(counts.get(WIN, 0))} better, {int(counts.get(LOSS, 0))} "
+                         "worse).")
+    return " ".join(sentences)
+
+
+def run_findings(task: str, metrics: dict[str, dict[str, float]]) -> str:
+    """Two sentences on one training run's test metrics: its F1 and ROC-AUCs per test set, then
+    whether its scores find the mistake inside a video as well as they tell the videos apart."""
+    scores = "; ".join(f"on the {domain} test set F1 {100 * m['F1']:.1f} %, frame ROC-AUC "
+                       f"{100 * m['roc_auc']:.1f} % and video ROC-AUC {100 * m['video_roc_auc']:.1f} %"
+                       for domain, m in metrics.items())
+    text = f"Trained on {task} with one label a video, TIMID reaches {scores}."
+    first = next(iter(metrics.values()))
+    gap = 100 * (first["video_roc_auc"] - first["roc_auc"])
+    if gap > 10:
+        return text + (f" It tells mistake videos from normal ones better than it finds the "
+                       f"mistake inside them ({gap:.0f} points between the two ROC-AUCs): "
+                       "chapter 09 follows where the signal is lost.")
+    return text + (f" Its frame and video ROC-AUCs lie within {abs(gap):.0f} points: where it "
+                   "tells the videos apart, it also finds the mistake inside them.")
 
 
 def shuffled_control(summary: pd.DataFrame, plain: str, shuffled: str,

@@ -162,10 +162,10 @@ def largest_loss(ladder: pd.DataFrame, task: str) -> str:
     """One sentence: where ``task`` loses the most signal (:func:`losses`)."""
     found = {name: value for name, value in losses(ladder, task).items() if not np.isnan(value)}
     if not found:
-        return f"{task}: no rung measured."
+        return f"On {task}, no rung was measured."
     name = max(found, key=found.get)
     others = ", ".join(f"{other} {value:.0f}" for other, value in found.items() if other != name)
-    return (f"{task}: the most is lost {LOSS_WORDS[name]}, {found[name]:.0f} points"
+    return (f"On {task}, the most is lost {LOSS_WORDS[name]}, {found[name]:.0f} points"
             + (f" (against {others})." if others else "."))
 
 

@@ -253,7 +253,7 @@ class EfficientNetLite0GridBackbone(EfficientNetLite0Backbone):
     ``frame_dim = 112 * 25``; a segment is the mean of its sampled frames (no motion half).
     Robots are about 8 pixels wide in a 160-pixel top view: the head's global average
     dilutes one to a 1/400 share of its vector, a cell keeps it beside the object it is at.
-    Chosen on the validation split by the perception probes of chapter 10
+    Chosen on the validation split by the perception probes of chapter 09
     (``book/tables/features_default.csv``); the blocks after ``GRID_BLOCK`` are not run.
     """
 

@@ -123,6 +123,15 @@ def _staged_poses(layout: Layout, n_robots: int) -> np.ndarray:
     return poses
 
 
+def object_pixels(layout: int, view: str, size: int) -> dict[str, tuple[float, float]]:
+    """Where each object of layout ``layout`` stands in ``view``'s frames of ``size`` pixels:
+    the (column, row) of its foot on the floor, by the renderer's own camera."""
+    with World(LAYOUTS[layout], 1) as world:
+        renderer = Renderer(world, size)
+        return {label: tuple(float(v) for v in renderer.project(view, [(x, y, 0.0)])[0])
+                for label, x, y in LAYOUTS[layout].objects}
+
+
 def label_overlay(layouts: tuple[Layout, ...] = LAYOUTS, views=("top", "side_a", "side_b"), size: int = 224):
     """Rendered frames of every layout with the label geometry projected on top.
 

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
@@ -14,10 +15,18 @@ from timid.features.segments import segment_labels
 from timid.manifest import load_manifest
 
 
+class SegmentTable(NamedTuple):
+    """Segment vectors of a task's videos, one row a segment of one view."""
+
+    features: np.ndarray  # (N, D): the first crop
+    labels: np.ndarray  # (N,): the majority of the segment's frame labels, ties positive
+    cameras: np.ndarray  # (N,): the view that filmed it, "(shifted)" added in the shifted domain
+
+
 def segment_table(dataset: str, backbone: str, task: str, root=None,
-                  view: str | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """All segment vectors of a task's videos (first crop) and their segment labels."""
-    features, labels = [], []
+                  view: str | None = None) -> SegmentTable:
+    """All segment vectors of a task's videos (first crop), their labels and cameras."""
+    features, labels, cameras = [], [], []
     for episode in load_manifest(dataset, root).select(task=task):
         frame_labels = np.load(paths.labels_path(dataset, episode.id, root))
         for name in episode.views if view is None else [view]:
@@ -32,25 +41,33 @@ def segment_table(dataset: str, backbone: str, task: str, root=None,
                                  f"{len(array)} feature rows of {name}")
             features.append(array)
             labels.append(seg)
+            camera = name if episode.domain == "sim" else f"{name} ({episode.domain})"
+            cameras.append(np.full(len(seg), camera, dtype=object))
     if not features:
         raise FileNotFoundError(f"no features of task {task!r} in {dataset}/{backbone}")
-    return np.concatenate(features), np.concatenate(labels)
+    return SegmentTable(np.concatenate(features), np.concatenate(labels), np.concatenate(cameras))
 
 
-def plot_segment_pca(features: np.ndarray, labels: np.ndarray, ax, title: str = "",
-                     seed: int = 0) -> None:
-    """Scatter the first two principal components, normal segments vs mistake segments."""
+def plot_segment_pca(table: SegmentTable, ax, title: str = "", seed: int = 0) -> None:
+    """Scatter the first two principal components of the segments: a colour a camera, dots
+    for normal segments and crosses for mistake segments."""
     from sklearn.decomposition import PCA
     from sklearn.preprocessing import StandardScaler
 
     points = PCA(n_components=2, random_state=seed).fit_transform(
-        StandardScaler().fit_transform(features))
-    for value, name, colour in ((0, "normal", "tab:blue"), (1, "mistake", "tab:red")):
-        mask = labels == value
-        ax.scatter(points[mask, 0], points[mask, 1], s=8, alpha=0.6, c=colour,
-                   label=f"{name} ({int(mask.sum())})")
+        StandardScaler().fit_transform(table.features))
+    for colour, camera in zip(plt.cm.tab10.colors, dict.fromkeys(table.cameras)):
+        here = table.cameras == camera
+        normal, mistake = here & (table.labels == 0), here & (table.labels == 1)
+        ax.scatter(points[normal, 0], points[normal, 1], s=7, alpha=0.35, color=colour,
+                   label=camera)
+        ax.scatter(points[mistake, 0], points[mistake, 1], s=16, alpha=0.8, color=colour,
+                   marker="x", linewidths=0.8)
+    ax.scatter([], [], s=7, color="grey", label=f"normal ({int((table.labels == 0).sum())})")
+    ax.scatter([], [], s=16, color="grey", marker="x",
+               label=f"mistake ({int((table.labels == 1).sum())})")
     ax.set(title=title, xlabel="PC 1", ylabel="PC 2")
-    ax.legend(loc="best", fontsize="small")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
 
 
 def prompt_similarity(pairs: Mapping[str, np.ndarray]) -> pd.Series:
@@ -70,15 +87,17 @@ def plot_prompt_similarity(similarity: pd.Series, ax) -> None:
 
 
 def summary_table(summary: Mapping[str, Any]) -> pd.DataFrame:
-    """One row of dimensions and timings of an extraction run."""
+    """Dimensions and timings of an extraction run, one row a quantity (a table that fits a
+    page's column)."""
     meta = summary["metadata"]
-    return pd.DataFrame([{
-        "backbone": summary["backbone"], "D": meta["dim"], "crops": meta["crops"],
-        "input size": meta["input_size"], "frames/segment": meta["frames_per_segment"],
+    seconds = summary["seconds"]
+    values = {
+        "backbone": summary["backbone"], "dimension D": meta["dim"], "crops": meta["crops"],
+        "input size (px)": meta["input_size"], "frames a segment": meta["frames_per_segment"],
         "videos": summary["videos"], "extracted": len(summary["extracted"]),
         "cached": len(summary["skipped"]), "failed": len(summary["failed"]),
-        "seconds": round(summary["seconds"], 1),
+        "seconds": round(seconds, 1),
         "video frames/s": round(summary["video_frames_per_second"], 1),
-        "backbone frames/s": round(summary["backbone_frames"] / summary["seconds"], 1)
-        if summary["seconds"] > 0 else 0.0,
-    }])
+        "backbone frames/s": round(summary["backbone_frames"] / seconds, 1) if seconds > 0 else 0.0,
+    }
+    return pd.DataFrame({"quantity": list(values), "value": [str(v) for v in values.values()]})

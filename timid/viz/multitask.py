@@ -1,4 +1,4 @@
-"""Figures of chapter 09: one video scored under two rules, side by side."""
+"""Figures of chapter 08: one video scored under two rules, side by side."""
 
 from __future__ import annotations
 

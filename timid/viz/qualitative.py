@@ -3,8 +3,9 @@
 * :func:`plot_frames_and_scores`: a strip of frames of one video above the
   per-frame mistake probability of every model and the ground truth (the paper's
   Fig. 4);
-* :func:`score_cursor_gif`: the same video played with a cursor moving over the
-  scores, as an animated GIF (:func:`gif_html` embeds it in a page);
+* :func:`score_cursor_video`: the same video played with a cursor moving over the
+  scores, as a WebM (:func:`video_html` embeds it in a page as a ``<video>`` with
+  controls, :func:`score_cursor_gif` its animated-GIF fallback);
 * :func:`temporal_attention` and :func:`plot_attention`: TIMID's learned distance
   prior ``G`` and the fused temporal attention of one video.
 """
@@ -19,7 +20,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
-from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
 
 from timid.videoio import iter_frames, open_video
 
@@ -45,14 +46,25 @@ def _plot_scores(ax, scores: dict[str, np.ndarray], truth: np.ndarray, fps: floa
 
 
 def plot_frames_and_scores(frames: np.ndarray, scores: dict[str, np.ndarray],
-                           truth: np.ndarray, fps: float, count: int = 6, title: str = ""):
-    """``count`` frames evenly spread over the video above every model's frame scores."""
+                           truth: np.ndarray, fps: float, count: int = 6, title: str = "",
+                           marks: dict[str, tuple[float, float]] | None = None):
+    """``count`` frames evenly spread over the video above every model's frame scores.
+
+    ``marks``: names of things to point out on every frame, at their pixel (column, row), such
+    as :func:`timid.viz.dataset.object_pixels`.
+    """
     at = np.linspace(0, len(frames) - 1, count + 2)[1:-1].round().astype(int)
-    fig = plt.figure(figsize=(9, 4.2))
-    grid = fig.add_gridspec(2, count, height_ratios=(1, 1.3), hspace=0.35, wspace=0.05)
+    side = 9 / count  # inches a frame
+    fig = plt.figure(figsize=(9, side + 2.6))
+    grid = fig.add_gridspec(2, count, height_ratios=(side, 2.0), hspace=0.3, wspace=0.05)
     for k, index in enumerate(at):
         ax = fig.add_subplot(grid[0, k])
         ax.imshow(frames[index])
+        for name, (column, row) in (marks or {}).items():
+            ax.annotate(name, (column, row), xytext=(0, 7), textcoords="offset points",
+                        ha="center", va="bottom", fontsize=7, color="white",
+                        bbox={"facecolor": "black", "alpha": 0.55, "lw": 0, "pad": 1.0},
+                        arrowprops={"arrowstyle": "-", "color": "white", "lw": 0.8})
         ax.set_axis_off()
         ax.set_title(f"{index / fps:.1f} s", fontsize=8,
                      color="tab:red" if truth[min(index, len(truth) - 1)] else "black")
@@ -60,41 +72,93 @@ def plot_frames_and_scores(frames: np.ndarray, scores: dict[str, np.ndarray],
     _plot_scores(ax, scores, truth, fps)
     for index in at:
         ax.axvline(index / fps, color="grey", lw=0.6, ls=":")
-    ax.legend(fontsize=7, loc="upper left", ncols=min(4, len(scores) + 1))
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0, 1.0),
+              ncols=min(4, len(scores) + 1), frameon=False)
     fig.suptitle(title, fontsize=10)
     return fig
 
 
-def score_cursor_gif(frames: np.ndarray, scores: dict[str, np.ndarray], truth: np.ndarray,
-                     fps: float, steps: int = 40, dpi: int = 60) -> bytes:
-    """An animated GIF of the video beside the scores, a cursor marking the current frame."""
+def _cursor_animation(frames: np.ndarray, scores: dict[str, np.ndarray], truth: np.ndarray,
+                      fps: float, picks: np.ndarray):
+    """The video's frame (its time written on it, red while labelled mistake) beside every
+    model's scores, a cursor at the same time; one animation step a frame of ``picks``."""
     fig, (image_ax, score_ax) = plt.subplots(1, 2, figsize=(8, 3),
                                              gridspec_kw={"width_ratios": (1, 2)})
-    picks = np.linspace(0, len(frames) - 1, min(steps, len(frames))).round().astype(int)
     image = image_ax.imshow(frames[picks[0]])
     image_ax.set_axis_off()
+    clock = image_ax.text(0.03, 0.96, "", transform=image_ax.transAxes, va="top", fontsize=9,
+                          color="white", bbox={"facecolor": "black", "alpha": 0.6, "lw": 0})
     _plot_scores(score_ax, scores, truth, fps)
-    score_ax.legend(fontsize=7, loc="upper left")
+    score_ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0, 1.01),
+                    ncols=min(4, len(scores) + 1), frameon=False)
     cursor = score_ax.axvline(0, color="black", lw=1.2)
     fig.tight_layout()
 
     def show(index: int):
         image.set_data(frames[index])
+        clock.set_text(f"{index / fps:.1f} s")
+        clock.get_bbox_patch().set_facecolor("tab:red" if truth[min(index, len(truth) - 1)]
+                                             else "black")
         cursor.set_xdata([index / fps, index / fps])
-        return image, cursor
+        return image, clock, cursor
 
-    animation = FuncAnimation(fig, show, frames=picks, blit=False)
+    return fig, FuncAnimation(fig, show, frames=picks, blit=False)
+
+
+def _saved(fig, animation, name: str, writer, dpi: int) -> bytes:
     with tempfile.TemporaryDirectory() as folder:
-        target = Path(folder) / "scores.gif"
-        animation.save(target, writer=PillowWriter(fps=max(2, round(len(picks) / 8))), dpi=dpi)
-        plt.close(fig)
+        target = Path(folder) / name
+        try:
+            animation.save(target, writer=writer, dpi=dpi)
+        finally:
+            plt.close(fig)
         return target.read_bytes()
+
+
+def score_cursor_gif(frames: np.ndarray, scores: dict[str, np.ndarray], truth: np.ndarray,
+                     fps: float, steps: int = 40, dpi: int = 60) -> bytes:
+    """An animated GIF of ``steps`` frames of the video beside the scores, a cursor marking
+    the current frame (the fallback of :func:`score_cursor_video`)."""
+    picks = np.linspace(0, len(frames) - 1, min(steps, len(frames))).round().astype(int)
+    fig, animation = _cursor_animation(frames, scores, truth, fps, picks)
+    return _saved(fig, animation, "scores.gif",
+                  PillowWriter(fps=max(2, round(len(picks) / 8))), dpi)
+
+
+def score_cursor_video(frames: np.ndarray, scores: dict[str, np.ndarray], truth: np.ndarray,
+                       fps: float, dpi: int = 80, max_rate: float = 8.0) -> bytes:
+    """A WebM (VP9) video of the video beside the scores, a cursor on the current frame,
+    playing in real time: every frame, or every k-th at ``fps / k <= max_rate``.
+
+    Drawn by matplotlib and encoded by the ffmpeg that ships in the ``imageio-ffmpeg`` wheel,
+    so no system ffmpeg is needed; WebM plays in every current browser's ``<video>``.
+    """
+    import imageio_ffmpeg
+
+    step = max(1, int(np.ceil(fps / max_rate)))
+    picks = np.arange(0, len(frames), step)
+    fig, animation = _cursor_animation(frames, scores, truth, fps, picks)
+    writer = FFMpegWriter(fps=fps / step, codec="libvpx-vp9",
+                          extra_args=["-pix_fmt", "yuv420p", "-b:v", "0", "-crf", "40",
+                                      "-row-mt", "1", "-deadline", "good", "-cpu-used", "5",
+                                      "-threads", "1"])
+    with plt.rc_context({"animation.ffmpeg_path": imageio_ffmpeg.get_ffmpeg_exe()}):
+        return _saved(fig, animation, "scores.webm", writer, dpi)
 
 
 def gif_html(data: bytes, alt: str) -> str:
     """An ``<img>`` holding the GIF itself (the page needs no separate file)."""
     encoded = base64.b64encode(data).decode("ascii")
     return f'<img src="data:image/gif;base64,{encoded}" alt="{alt}" style="max-width:100%">'
+
+
+def video_html(webm: bytes, fallback_gif: bytes, alt: str) -> str:
+    """A ``<video>`` with controls (pause, scrub) at the column's width holding the WebM
+    itself, the GIF shown by a browser that plays no video."""
+    encoded = base64.b64encode(webm).decode("ascii")
+    return (f'<video controls muted loop playsinline preload="auto" title="{alt}" '
+            f'style="width:100%;height:auto" src="data:video/webm;base64,{encoded}">'
+            f"{gif_html(fallback_gif, alt)}</video>")
 
 
 @torch.no_grad()

@@ -8,8 +8,11 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import pandas as pd
 
-PAPER_COLUMNS = ("AP", "AR", "F1")
-STANDARD_COLUMNS = ("pr_auc", "roc_auc", "video_roc_auc", "inference_seconds", "videos")
+from timid.viz.tables import column_name
+
+#: Test metrics that are fractions, shown in percent (the paper's AP, AR, F1 and the AUCs).
+PERCENT_COLUMNS = ("AP", "AR", "F1", "pr_auc", "roc_auc", "video_roc_auc")
+OTHER_COLUMNS = ("inference_seconds", "videos")
 
 
 def read_training_log(run_dir: str | os.PathLike) -> pd.DataFrame:
@@ -40,11 +43,9 @@ def plot_training_curves(log: pd.DataFrame, title: str = ""):
 
 
 def metrics_table(metrics: dict[str, dict[str, float]]) -> pd.DataFrame:
-    """Paper metrics in percent beside the standard ones, one row per test domain."""
-    rows = {}
-    for domain, values in metrics.items():
-        row = {name: 100 * values[name] for name in PAPER_COLUMNS}
-        row |= {name: values[name] for name in STANDARD_COLUMNS if name in values}
-        rows[domain] = row
-    table = pd.DataFrame.from_dict(rows, orient="index")
-    return table.rename(columns={"AP": "AP (%)", "AR": "AR (%)", "F1": "F1 (%)"})
+    """Every test metric, one row per test set: the paper's and the AUCs in percent."""
+    rows = {domain: {column_name(name, percent=True): 100 * values[name]
+                     for name in PERCENT_COLUMNS if name in values}
+            | {column_name(name): values[name] for name in OTHER_COLUMNS if name in values}
+            for domain, values in metrics.items()}
+    return pd.DataFrame.from_dict(rows, orient="index").rename_axis("test set")
