@@ -120,12 +120,13 @@ def run_findings(task: str, metrics: dict[str, dict[str, float]]) -> str:
 
 def shuffled_control(summary: pd.DataFrame, plain: str, shuffled: str,
                      metric: str = "roc_auc", chance: float = 0.5,
-                     domain: str = "sim") -> pd.DataFrame:
+                     domain: str = "sim", scale: float = 100.0) -> pd.DataFrame:
     """Per task and configuration: ``metric`` on the plain and on the shuffled dataset.
 
     ``plain vs shuffled`` is the win rule between the two; ``shuffled vs chance``
     says whether the shuffled score is farther from ``chance`` than its spread
-    (``at chance`` otherwise, ``one seed`` when there is no spread).
+    (``at chance`` otherwise, ``one seed`` when there is no spread). Scores are shown times
+    ``scale`` (percent).
     """
     rows = summary[(summary["metric"] == metric) & (summary["domain"] == domain)]
     keys = ["task", "model", "variant"]
@@ -135,7 +136,7 @@ def shuffled_control(summary: pd.DataFrame, plain: str, shuffled: str,
     for key in b.index.intersection(a.index):
         x, y = a.loc[key], b.loc[key]
         out.append(dict(zip(keys, key)) | {
-            "plain": mean_std(x["mean"], x["std"], int(x["n"]), digits=3),
-            "shuffled": mean_std(y["mean"], y["std"], int(y["n"]), digits=3),
+            "plain": mean_std(x["mean"], x["std"], int(x["n"]), scale),
+            "shuffled": mean_std(y["mean"], y["std"], int(y["n"]), scale),
             "plain vs shuffled": verdict(x, y), "shuffled vs chance": versus_chance(y, chance)})
     return pd.DataFrame(out)
