@@ -42,6 +42,7 @@ from timid.data import (
 )
 from timid.devices import check_accelerator
 from timid.errors import TimidError
+from timid.features.segments import SEGMENT_LENGTH
 from timid.io import atomic_write_json, read_json
 from timid.locks import exclusive, run_lock
 from timid.manifest import DOMAINS as MANIFEST_DOMAINS
@@ -422,7 +423,7 @@ def predict(video: str | os.PathLike, ckpt: str | os.PathLike, task: str | None 
     task = scoring_task(module, ckpt, task)
     meta = module.feature_meta
     fps = video_fps(video, meta.get("fps", 16), fps)  # an implausible rate stops before the work
-    length = int(meta.get("segment_length", 16))
+    length = int(meta.get("segment_length", SEGMENT_LENGTH))
     if module.inputs == "features":
         if not meta.get("backbone"):
             raise TimidError(f"{ckpt}: the checkpoint does not name its feature backbone")

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from timid.errors import TimidError
+from timid.features.segments import SEGMENT_LENGTH
 from timid.models.lstm_ae.config import LSTMAESettings
 from timid.models.pel4vad.config import PEL4VADSettings
 from timid.models.qwen_vl.config import QwenVLConfig
@@ -73,7 +74,7 @@ class FeatureConfig:
     backbone: str = "efficientnet_lite0"
     weights: str | None = None
     prompt_encoder: str = "minilm"
-    segment_length: int = 16
+    segment_length: int = SEGMENT_LENGTH
     frames_per_segment: int = 4
     input_size: int = 224
     crops: int = 1

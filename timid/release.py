@@ -165,7 +165,7 @@ def _attach_frame_labels(gt_path: Path, videos: list[ReleaseVideo]) -> None:
     lengths = [SEGMENT_LENGTH * video.num_segments for video in videos]
     if sum(lengths) != len(gt):
         raise TimidError(f"{gt_path}: {len(gt)} frame labels, but the test features add up to "
-                         f"{sum(lengths)} frames (16 per segment)")
+                         f"{sum(lengths)} frames ({SEGMENT_LENGTH} per segment)")
     offsets = np.cumsum([0] + lengths)
     for video, start, stop in zip(videos, offsets[:-1], offsets[1:]):
         video.frame_labels = gt[start:stop].astype(np.uint8)

@@ -18,9 +18,6 @@ import pandas as pd
 
 from timid.experiments.stats import LOSS, ONE_SEED, WIN, aggregate, mean_std, verdict
 
-CITATION = ("Gallego, Salanova, Mannarano, Mahulea, Montijano: TIMID: Time-Dependent Mistake "
-            "Detection in Videos of Robot Executions")
-
 #: The paper's model name -> our (model, variant).
 MODELS = {
     "Auto-Encoder": ("lstm_ae", "default"),

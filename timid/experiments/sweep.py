@@ -126,31 +126,3 @@ def best_point(summary_table: pd.DataFrame, settings: list[str]) -> pd.DataFrame
     return summary_table.loc[summary_table.groupby("task")["val_bce_mean"].idxmin(),
                              ["task", "variant", *settings, "select", "val_bce_mean",
                               "val_auc_mean"]].reset_index(drop=True)
-
-
-def test_table(out: str | os.PathLike, dataset: str, configurations: Iterable[dict[str, Any]],
-               seeds: Iterable[int] = (0, 1, 2), model: str = "timid",
-               data_root: str | os.PathLike | None = None) -> pd.DataFrame:
-    """Test metrics of chosen sweep configurations, after the choice was made on validation.
-
-    Each configuration is ``{"task", "variant", "select", **point}`` naming runs of
-    :func:`sweep` under ``out``; the tidy table has one row per (configuration,
-    seed, domain, metric), ``inference_seconds`` included.
-    """
-    from timid.engine import domain_test_sets, evaluate_tests, load
-
-    rows = []
-    for configuration in configurations:
-        configuration = dict(configuration)
-        task, variant, select = (configuration.pop(k) for k in ("task", "variant", "select"))
-        for seed in seeds:
-            ckpt = (Path(out) / task / model / point_name(variant, configuration) / f"seed{seed}"
-                    / "checkpoints" / SELECTIONS[select])
-            module = load(ckpt)
-            metrics, _ = evaluate_tests(module, domain_test_sets(module, dataset,
-                                                                 data_root=data_root))
-            label = point_name(variant, configuration) + f"_{select}"
-            rows += [{"task": task, "configuration": label, "seed": seed, "domain": domain,
-                      "metric": name, "value": float(value)}
-                     for domain, values in metrics.items() for name, value in values.items()]
-    return pd.DataFrame(rows)
