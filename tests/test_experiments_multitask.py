@@ -98,7 +98,7 @@ def test_settings_against_the_per_task_model_by_hand(records):
 def test_unseen_task_against_chance_and_its_own_model(records):
     table = mt.unseen_against_chance(mt.summarise(records), "roc_auc")
     assert table.to_dict("records") == [{
-        "held-out task": "ordering", "unseen": "0.510 ± 0.014", "per-task model": "0.910 ± 0.014",
+        "held-out task": "ordering", "unseen": "51.0 ± 1.4", "per-task model": "91.0 ± 1.4",
         "vs chance": "at chance", "vs per-task model": "loss"}]
 
 

@@ -134,8 +134,9 @@ def prompt_comparison(summary: pd.DataFrame, metric: str = "F1", domain: str = "
 
 
 def unseen_against_chance(summary: pd.DataFrame, metric: str = "roc_auc", chance: float = 0.5,
-                          domain: str = "sim") -> pd.DataFrame:
-    """Each held-out task's ``metric`` (chance 0.5 for ROC-AUC) against chance and its per-task model."""
+                          domain: str = "sim", scale: float = 100.0) -> pd.DataFrame:
+    """Each held-out task's ``metric`` (chance 0.5 for ROC-AUC) against chance and its per-task
+    model, shown times ``scale`` (percent)."""
     rows = summary[(summary["metric"] == metric) & (summary["domain"] == domain)]
     out = []
     for task, group in rows.groupby("task", sort=False):
@@ -144,9 +145,9 @@ def unseen_against_chance(summary: pd.DataFrame, metric: str = "roc_auc", chance
             continue
         unseen, own = found["unseen"], found.get("per task")
         out.append({"held-out task": task,
-                    "unseen": mean_std(unseen["mean"], unseen["std"], int(unseen["n"]), digits=3),
+                    "unseen": mean_std(unseen["mean"], unseen["std"], int(unseen["n"]), scale),
                     "per-task model": "-" if own is None else
-                    mean_std(own["mean"], own["std"], int(own["n"]), digits=3),
+                    mean_std(own["mean"], own["std"], int(own["n"]), scale),
                     "vs chance": versus_chance(unseen, chance),
                     "vs per-task model": "not measured" if own is None else verdict(unseen, own)})
     return pd.DataFrame(out)
