@@ -91,14 +91,20 @@ def test_same_seed_same_metrics(trained, tmp_path):
                 assert again.metrics[domain][name] == pytest.approx(value, nan_ok=True), name
 
 
-def test_a_relative_out_folder_trains_and_records_absolute_paths(trained, tmp_path, monkeypatch):
+def test_a_run_records_its_checkpoint_relative_to_its_folder_and_survives_a_move(trained, tmp_path,
+                                                                                 monkeypatch):
     root, result = trained
     monkeypatch.chdir(tmp_path)
     again = train("synth", "mutex", out="relative/run", data_root=root, epochs=3, **TRAIN)
     assert again.out_dir == tmp_path / "relative" / "run"
     assert again.best_checkpoint.is_absolute() and again.best_checkpoint.is_file()
-    assert json.loads((tmp_path / "relative" / "run" / "metrics.json").read_text())["checkpoint"] == str(
-        again.best_checkpoint)
+    recorded = json.loads((tmp_path / "relative" / "run" / "metrics.json").read_text())["checkpoint"]
+    assert recorded == str(again.best_checkpoint.relative_to(again.out_dir))  # no machine path
+    (tmp_path / "relative").rename(tmp_path / "moved")
+    read_back = train("synth", "mutex", out="moved/run", data_root=root, epochs=3, resume=True,
+                      **TRAIN)
+    assert read_back.already_finished and read_back.best_checkpoint == tmp_path / "moved" / "run" / recorded
+    assert read_back.best_checkpoint.is_file()
 
 
 def test_model_learns_the_planted_signal(tmp_path):

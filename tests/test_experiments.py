@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -54,6 +55,11 @@ def test_a_finished_cell_is_read_back_not_rerun(ran, monkeypatch):
     monkeypatch.setattr(grid_module, "train_cell", must_not_train)
     again = run_grid(cells, root / "runs", "tiny", root, OPTIONS, progress=False)
     pd.testing.assert_frame_equal(again, table)
+    run_dir = cells[0].run_dir(root / "runs")
+    stored = json.loads((run_dir / "cell.json").read_text())["checkpoint"]
+    assert not Path(stored).is_absolute()  # the cell folder can move; no machine path in it
+    record = run_records(cells[:1], root / "runs", "tiny", root, OPTIONS, progress=False)[0]
+    assert Path(record["checkpoint"]) == run_dir / stored and Path(record["checkpoint"]).is_file()
     with pytest.raises(TimidError, match=r"cell\.json: made with other settings"):
         run_grid(cells, root / "runs", "tiny", root, OPTIONS | {"epochs": 3}, progress=False)
 

@@ -253,7 +253,8 @@ def test_a_grid_trains_the_twin_once_and_tests_the_held_out_task_with_its_weight
     cells = [Cell("synth", "timid", "full", key, 0) for key in ("all-but-ordering", "mutex")]
     options = {"backbone": BACKBONE, "prompt_encoder": ENCODER, "epochs": 1}
     held, alone = run_records(cells, tmp_path, "tiny", root, options, progress=False, jobs=2)
-    assert held["trained_as"] == str(cells[1].run_dir(tmp_path))
+    # the twin's folder, relative to the cell's own (no machine path in the record)
+    assert (cells[0].run_dir(tmp_path) / held["trained_as"]).resolve() == cells[1].run_dir(tmp_path).resolve()
     assert held["train_seconds"] == alone["train_seconds"]
     assert set(held["test"]) == {"sim/ordering", "shifted/ordering"}
     assert "trained_as" not in alone and (cells[1].run_dir(tmp_path) / "logs").is_dir()

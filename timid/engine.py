@@ -165,9 +165,9 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
             raise TimidError("--force trains in a new folder per process: not with --devices > 1; "
                              "remove the old run or choose another --out")
         if resume and finished.is_file():
-            found = read_json(finished)
-            return TrainResult(out_dir, Path(found["checkpoint"]), found["test"], already_finished=True,
-                               train_seconds=found.get("train_seconds"))
+            found = read_json(finished)  # its checkpoint relative to the run folder (or absolute)
+            return TrainResult(out_dir, out_dir / found["checkpoint"], found["test"],
+                               already_finished=True, train_seconds=found.get("train_seconds"))
         if (last.exists() or finished.exists()) and not (resume or force):
             raise TimidError(f"{out_dir}: a run is already there; pass --resume to continue it, "
                              "--force to train it again, or choose another --out")
@@ -219,8 +219,8 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
         return TrainResult(out_dir, final, train_seconds=seconds)
     metrics, scored = evaluate_tests(load(best), data.tests)
     save_test_scores(run_dir / TEST_SCORES, scored)
-    atomic_write_json(run_dir / "metrics.json", {
-        "checkpoint": str(final), "model": model, "variant": variant, "task": task,
+    atomic_write_json(run_dir / "metrics.json", {  # the checkpoint relative to the run folder
+        "checkpoint": str(best.relative_to(run_dir)), "model": model, "variant": variant, "task": task,
         "dataset": dataset, "seed": seed, "test": metrics, "train_seconds": seconds})
     return TrainResult(out_dir, final, metrics, train_seconds=seconds)
 

@@ -125,14 +125,14 @@ def run_cell(cell: Cell, runs: str | os.PathLike, profile: str,
             raise TimidError(f"{record_file}: made with other settings "
                              f"({ {k: record.get(k) for k in setup} }, not {setup}); "
                              "remove the folder to rerun it")
-        return record
+        return record | {"checkpoint": str(run_dir / record["checkpoint"])}
     twin = twin_cell(cell, data_root)
     if twin is not None:
         trained = run_cell(twin, runs, profile, data_root, options)
         result = train_cell(cell, run_dir, profile, data_root, options, trained["checkpoint"])
         record = setup | {"test": result.metrics, "checkpoint": str(result.best_checkpoint),
                           "train_seconds": trained["train_seconds"],
-                          "trained_as": str(twin.run_dir(runs))}
+                          "trained_as": os.path.relpath(twin.run_dir(runs), run_dir)}
     else:
         start = time.perf_counter()
         result = train_cell(cell, run_dir, profile, data_root, options)
@@ -140,7 +140,8 @@ def run_cell(cell: Cell, runs: str | os.PathLike, profile: str,
         record = setup | {"test": result.metrics, "checkpoint": str(result.best_checkpoint),
                           "train_seconds": round(time.perf_counter() - start, 2)
                           if seconds is None else seconds}
-    atomic_write_json(record_file, record)
+    stored = record | {"checkpoint": os.path.relpath(record["checkpoint"], run_dir)}
+    atomic_write_json(record_file, stored)  # the checkpoint relative to the cell's folder
     return record
 
 
