@@ -5,7 +5,7 @@ what a reader would see: every failed request (a missing image, video, script or
 style), the images and videos and whether they decoded, whether each video plays,
 the math elements and whether MathJax typeset them, code blocks wider than their box,
 tables wider than the text column, how far the page runs past the screen's width, the
-page's heading, its text and its "next" link.
+page's heading and its "next" link.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ INSPECT = """(() => {
           typeset: math.filter(m => m.querySelector('mjx-container')).length,
           raw_math: math.filter(m => !m.querySelector('mjx-container')).map(m => m.textContent.slice(0, 60)),
           wide_code: wide, wide_tables: wideTables, text: document.body.innerText.length,
-          shown_text: document.body.innerText, heading: heading ? heading.textContent.replace(/#$/, '').trim() : '',
+          heading: heading ? heading.textContent.replace(/#$/, '').trim() : '',
           next: next ? next.href : null,
           page_overflow: document.documentElement.scrollWidth - window.innerWidth};
 })()"""

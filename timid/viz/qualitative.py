@@ -43,6 +43,8 @@ def _plot_scores(ax, scores: dict[str, np.ndarray], truth: np.ndarray, fps: floa
     for colour, (name, probabilities) in zip(COLOURS, scores.items()):
         ax.plot(times, probabilities[: len(truth)], color=colour, lw=1.4, label=name)
     ax.set(xlim=(0, times[-1]), ylim=(-0.03, 1.03), xlabel="time (s)", ylabel="p(mistake)")
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0, 1.0),  # above, off the curves
+              ncols=min(4, len(scores) + 1), frameon=False)
 
 
 def plot_frames_and_scores(frames: np.ndarray, scores: dict[str, np.ndarray],
@@ -72,8 +74,6 @@ def plot_frames_and_scores(frames: np.ndarray, scores: dict[str, np.ndarray],
     _plot_scores(ax, scores, truth, fps)
     for index in at:
         ax.axvline(index / fps, color="grey", lw=0.6, ls=":")
-    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0, 1.0),
-              ncols=min(4, len(scores) + 1), frameon=False)
     fig.suptitle(title, fontsize=10)
     return fig
 
@@ -89,8 +89,6 @@ def _cursor_animation(frames: np.ndarray, scores: dict[str, np.ndarray], truth: 
     clock = image_ax.text(0.03, 0.96, "", transform=image_ax.transAxes, va="top", fontsize=9,
                           color="white", bbox={"facecolor": "black", "alpha": 0.6, "lw": 0})
     _plot_scores(score_ax, scores, truth, fps)
-    score_ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0, 1.01),
-                    ncols=min(4, len(scores) + 1), frameon=False)
     cursor = score_ax.axvline(0, color="black", lw=1.2)
     fig.tight_layout()
 
