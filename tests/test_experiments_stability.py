@@ -74,7 +74,7 @@ def test_failure_modes(hit, spill, mode):
     assert stability.failure_mode(hit, spill) == mode
 
 
-def test_the_summary_gives_each_loss_and_task_its_spread_and_modes():
+def test_the_summary_gives_each_configuration_its_spread_and_modes():
     table = pd.DataFrame({"loss": ["paper"] * 3 + ["sparsity"] * 2,
                           "task": ["mutex"] * 5,
                           "test_f1": [0.2, 0.4, 0.6, 0.7, 0.7],
@@ -84,6 +84,11 @@ def test_the_summary_gives_each_loss_and_task_its_spread_and_modes():
     assert summary.loc["paper", "test_f1_std"] == pytest.approx(0.2)
     assert (summary.loc["paper", "smeared"], summary.loc["paper", "localised"]) == (2, 1)
     assert (summary.loc["sparsity", "smeared"], summary.loc["sparsity", "seeds"]) == (0, 2)
+    # with a backbone column, the same loss on two backbones is two configurations
+    both = pd.concat([table.assign(backbone="trace"), table.assign(backbone="cnn", test_f1=0.1)])
+    split = stability.summary(both).set_index(["backbone", "loss"])
+    assert split.loc[("trace", "paper"), "test_f1_mean"] == pytest.approx(0.4)
+    assert split.loc[("cnn", "paper"), "test_f1_mean"] == pytest.approx(0.1)
 
 
 def test_best_of_picks_by_validation_sufficiency_in_every_set_of_seeds():
@@ -106,13 +111,19 @@ def test_the_losses_compared_are_the_papers_and_two_single_changes():
         assert len(overrides) <= 1
 
 
-def test_the_table_trains_every_loss_on_perfect_perception_and_reads_each_run(tiny_site, tmp_path):
-    """On the tiny site's data (its chapter 09 extracted the trace features): one row a loss,
-    task and seed, each with its validation and test reading; a second call reads them back."""
+def test_the_table_trains_every_loss_on_perfect_perception_and_real_features(tiny_site, tmp_path):
+    """On the tiny site's data (its chapter 09 extracted the trace features): one row a
+    backbone, loss, task and seed, each with its validation and test reading, read on the
+    features it was trained on; a second call reads them back."""
     data = tiny_site / "data"
     table = stability.stability_table("tiny", 1, tmp_path / "runs", data, jobs=1)
-    assert len(table) == len(stability.LOSSES) * 2
+    assert stability.backbones("tiny") == ("trace", "efficientnet_lite0")
+    assert len(table) == 2 * len(stability.LOSSES) * 2
+    assert set(table["backbone"]) == {"trace", "efficientnet_lite0"}
     assert set(table["loss"]) == set(stability.LOSSES) and set(table["task"]) == {"mutex", "ordering"}
+    # the two backbones' runs are apart: each its own training, so their readings differ
+    by_backbone = table.set_index(["loss", "task", "backbone"])["val_f1"].unstack()
+    assert not by_backbone["trace"].equals(by_backbone["efficientnet_lite0"])
     for column in ("val_video_auc", "val_sufficiency", "val_f1", "test_f1", "hit", "spill"):
         assert table[column].between(0, 1).all(), column
     assert set(table["mode"]) <= {"localised", "smeared", "misplaced"}

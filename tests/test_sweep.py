@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -10,7 +12,7 @@ from test_data import BACKBONE, ENCODER, make_feature_tree
 import timid.engine as engine
 from timid.cli import main
 from timid.commands.sweep import parse_grid
-from timid.data import load_training_data
+from timid.data import LoadedVideo, load_training_data
 from timid.errors import TimidError
 from timid.experiments import sweep as sweep_module
 from timid.experiments.sweep import best_point, summary, sweep
@@ -33,10 +35,11 @@ def swept(tmp_path_factory):
     return root, table
 
 
-def test_every_point_seed_and_selection_has_both_metrics(swept):
+def test_every_point_seed_and_selection_has_every_metric(swept):
     root, table = swept
-    assert len(table) == 2 * 2 * 2 * 2  # lr values x seeds x (best, last) x metrics
-    assert set(table["metric"]) == {"val_bce", "val_auc"} and set(table["select"]) == {"best", "last"}
+    assert len(table) == 2 * 2 * 2 * 3  # lr values x seeds x (best, last) x metrics
+    assert set(table["metric"]) == {"val_bce", "val_auc", "val_sufficiency"}
+    assert set(table["select"]) == {"best", "last"}
     saved = pd.read_csv(root / "sw" / "sweep.csv")
     assert saved["value"].tolist() == pytest.approx(table["value"].tolist())
     ranked = summary(table, ["lr"])
@@ -59,6 +62,15 @@ def test_validation_metrics_match_numpy(swept):
     pairs = [(a, b) for a in top[labels == 1] for b in top[labels == 0]]
     auc = np.mean([1.0 if a > b else 0.5 if a == b else 0.0 for a, b in pairs])
     assert row.set_index("metric")["value"]["val_auc"] == pytest.approx(auc)
+    # sufficiency: the mistake videos whose flagged segments, played alone, still score >= 0.5
+    kept = [LoadedVideo.of(item) for item in val if item.label]
+    sufficient = []
+    for item in kept:
+        flagged = np.flatnonzero(module.score_video(item) >= 0.5)
+        clip = item.features[:, flagged] if item.features.ndim == 3 else item.features[flagged]
+        sufficient.append(len(flagged) > 0 and module.score_video(
+            dataclasses.replace(item, features=clip)).max() >= 0.5)
+    assert row.set_index("metric")["value"]["val_sufficiency"] == pytest.approx(np.mean(sufficient))
 
 
 def test_video_metrics_by_hand():
@@ -78,6 +90,17 @@ def test_a_finished_sweep_is_read_back(swept, monkeypatch):
     again = sweep("synth", ["mutex"], {"lr": [1e-3, 1e-2]}, [0, 1], out=root / "sw",
                   profile="tiny", data_root=root, progress=False, **OPTIONS)
     pd.testing.assert_frame_equal(again, table)
+
+
+def test_runs_trained_in_two_processes_give_the_same_table(swept, tmp_path):
+    root, table = swept
+    again = sweep("synth", ["mutex"], {"lr": [1e-3, 1e-2]}, [0, 1], out=tmp_path / "sw",
+                  profile="tiny", data_root=root, progress=False, jobs=2, **OPTIONS)
+    assert again[["lr", "seed", "select", "metric"]].equals(table[["lr", "seed", "select", "metric"]])
+    assert again["value"].tolist() == pytest.approx(table["value"].tolist(), abs=1e-4)
+    with pytest.raises(TimidError, match="jobs must be at least 1"):
+        sweep("synth", ["mutex"], {"lr": [1e-3]}, [0], out=tmp_path / "bad", profile="tiny",
+              data_root=root, progress=False, jobs=0, **OPTIONS)
 
 
 def test_grid_parsing_and_bad_grids(tmp_path, capsys):

@@ -10,7 +10,7 @@ are read back, not trained again. Example:
 
 from __future__ import annotations
 
-from timid.commands import add_data_root_argument, add_model_argument, add_profile_argument
+from timid.commands import add_data_root_argument, add_model_argument, add_profile_argument, positive_int
 from timid.errors import TimidError
 
 HELP = "a grid of settings over seeds, chosen on validation"
@@ -49,6 +49,9 @@ def add_arguments(parser) -> None:
                         help="settings and their values, e.g. lr=5e-5,1e-4 dropout=0.2,0.5")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--epochs", type=int, default=None)
+    parser.add_argument("--jobs", type=positive_int, default=None,
+                        help="runs trained at once, each in its own process "
+                             "(default: the profile's experiments.jobs)")
     add_profile_argument(parser)
     parser.add_argument("--out", required=True, metavar="DIR", help="where runs and tables go")
     add_data_root_argument(parser)
@@ -58,6 +61,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from timid.data import dataset_tasks
     from timid.experiments.sweep import summary, sweep
+    from timid.profiles import get_profile
 
     grid = parse_grid(args.grid)
     options = {} if args.epochs is None else {"epochs": args.epochs}
@@ -65,6 +69,7 @@ def run(args) -> int:
     tasks = args.tasks or list(dataset_tasks(dataset, args.data_root))
     table = sweep(dataset, tasks, grid, args.seeds, out=args.out,
                   model=args.model, variants=args.variants, profile=args.profile,
-                  data_root=args.data_root, progress=not args.no_progress, **options)
+                  data_root=args.data_root, progress=not args.no_progress,
+                  jobs=args.jobs or get_profile(args.profile).experiments.jobs, **options)
     print(summary(table, list(grid)).to_string(index=False, float_format="{:.4g}".format))
     return 0

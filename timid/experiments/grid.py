@@ -163,6 +163,25 @@ def _share_cores(threads: int) -> None:
     torch.set_num_threads(threads)
 
 
+def in_processes(calls: list[tuple[Any, tuple]], jobs: int):
+    """Run ``function(*args)`` of each of ``calls`` in ``jobs`` processes of their own, each
+    with an equal share of the cores; yields ``(index, result)`` as each finishes. The first
+    failure cancels the calls not yet started and is raised."""
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    with ProcessPoolExecutor(min(jobs, len(calls)), mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_share_cores, initargs=(threads,)) as pool:
+        pending = {pool.submit(function, *args): index for index, (function, args) in enumerate(calls)}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_EXCEPTION)
+            for future in done:
+                index = pending.pop(future)
+                if future.exception() is not None:
+                    for other in pending:
+                        other.cancel()
+                    raise future.exception()
+                yield index, future.result()
+
+
 def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
                 data_root: str | os.PathLike | None = None,
                 options: dict[str, Any] | None = None, progress: bool = True,
@@ -192,30 +211,18 @@ def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
             bar.update()
         bar.close()
         return records
-    records = {cell: run_cell(cell, runs, profile, data_root, options)  # read back (and checked)
-               for cell in distinct if (cell.run_dir(runs) / RECORD).exists()}
-    bar.update(len(records))
-    threads = max(1, (os.cpu_count() or 1) // jobs)
-    with ProcessPoolExecutor(min(jobs, len(todo)), mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_share_cores, initargs=(threads,)) as pool:
-        pending = {pool.submit(run_cell, cell, runs, profile, data_root, options): cell
-                   for cell in todo}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_EXCEPTION)
-            for future in done:
-                cell = pending.pop(future)
-                if future.exception() is not None:
-                    for other in pending:
-                        other.cancel()
-                    bar.close()
-                    raise future.exception()
-                records[cell] = future.result()
-                bar.update()
-    for cell in distinct:  # the twins' weights: their twins are trained now
-        if cell not in records:
-            records[cell] = run_cell(cell, runs, profile, data_root, options)
+    with bar:
+        records = {cell: run_cell(cell, runs, profile, data_root, options)  # read back, checked
+                   for cell in distinct if (cell.run_dir(runs) / RECORD).exists()}
+        bar.update(len(records))
+        calls = [(run_cell, (cell, runs, profile, data_root, options)) for cell in todo]
+        for index, record in in_processes(calls, jobs):
+            records[todo[index]] = record
             bar.update()
-    bar.close()
+        for cell in distinct:  # the twins' weights: their twins are trained now
+            if cell not in records:
+                records[cell] = run_cell(cell, runs, profile, data_root, options)
+                bar.update()
     return [records[cell] for cell in distinct]
 
 

@@ -1,8 +1,9 @@
 """Why TIMID's F1 varies over seeds: where its segment scores go when it learns from video labels.
 
-TIMID is trained on the ``trace`` backbone (perfect perception, :mod:`timid.features.trace`),
-so that what varies is the model and its loss, not what the features hold, with each loss of
-:data:`LOSSES` and several seeds. Every run is read three ways:
+TIMID is trained with each loss of :data:`LOSSES` and several seeds on the ``trace`` backbone
+(perfect perception, :mod:`timid.features.trace`), where what varies is the model and its loss,
+not what the features hold, and on the profile's own video backbone, where the features are
+what a camera gives. Every run is read three ways:
 
 * **validation, with video labels only**: the kept checkpoint's video-level ROC-AUC, what
   training chooses by, and the evidence's sufficiency (:func:`evidence_sufficiency`): do the
@@ -14,7 +15,7 @@ so that what varies is the model and its loss, not what the features hold, with 
   whole mistake video flagged) or ``misplaced`` (the flag elsewhere than the mistake).
 
 ``python -m timid.experiments.stability --profile default`` trains the runs under
-``<data root>/runs/stability`` (finished runs are read back) and writes
+``<data root>/runs/stability/<backbone>/<loss>`` (finished runs are read back) and writes
 ``book/tables/stability_<profile>.csv``, one row a run.
 """
 
@@ -31,7 +32,7 @@ import pandas as pd
 
 from timid.metrics import VideoScores, evaluate_scores, video_metrics
 
-BACKBONE = "trace"
+PERFECT = "trace"  # the backbone of perfect perception
 #: The losses compared: the paper's, without its contrastive term, and the paper's plus a
 #: sparsity prior on the mistake videos' segment probabilities (Sultani et al., 2018).
 LOSSES: dict[str, dict[str, float]] = {
@@ -87,7 +88,8 @@ def failure_mode(hit: float, spill: float) -> str:
 
 
 def run_row(record: dict, data_root: str | os.PathLike | None = None) -> dict:
-    """One finished run read three ways (validation video AUC and F1, test F1 and mode)."""
+    """One finished run read three ways (validation video AUC and F1, test F1 and mode); its
+    features are those of the backbone it was trained on."""
     from timid.data import LoadedVideo, manifest_videos
     from timid.engine import score_items
     from timid.experiments.grid import load_cell
@@ -95,7 +97,7 @@ def run_row(record: dict, data_root: str | os.PathLike | None = None) -> dict:
     cell = record["cell"]
     loaded = load_cell(record, data_root)
     videos = [LoadedVideo.of(item) for item in manifest_videos(
-        cell["dataset"], cell["task"], "val", BACKBONE, data_root)]
+        cell["dataset"], cell["task"], "val", record["options"]["backbone"], data_root)]
     validation, _ = score_items(loaded.module, videos)
     where = localisation(loaded.scores["sim"])
     return {"task": cell["task"], "seed": cell["seed"],
@@ -106,48 +108,64 @@ def run_row(record: dict, data_root: str | os.PathLike | None = None) -> dict:
             **where, "mode": failure_mode(where["hit"], where["spill"])}
 
 
+def backbones(profile: str) -> tuple[str, ...]:
+    """What the study trains on: perfect perception, then the profile's video backbone."""
+    from timid.profiles import get_profile
+
+    return PERFECT, get_profile(profile).features.backbone
+
+
 def stability_table(profile: str, seeds: int, runs: str | os.PathLike,
-                    data_root: str | os.PathLike | None = None, jobs: int | None = None
-                    ) -> pd.DataFrame:
-    """Train (or read back) TIMID on the trace backbone for every loss, task and seed; one row
-    a run."""
+                    data_root: str | os.PathLike | None = None, jobs: int | None = None,
+                    on: tuple[str, ...] | None = None) -> pd.DataFrame:
+    """Train (or read back) TIMID for every backbone of ``on`` (default :func:`backbones`),
+    loss, task and seed; one row a run."""
     from timid.experiments.grid import grid, run_records
     from timid.profiles import get_profile
 
     tasks = get_profile(profile).dataset.tasks
+    cells = grid([profile], [("timid", "full")], tasks, range(seeds))
     rows = []
-    for loss, overrides in LOSSES.items():
-        cells = grid([profile], [("timid", "full")], tasks, range(seeds))
-        records = run_records(cells, Path(runs) / loss, profile, data_root,
-                              {"backbone": BACKBONE, **overrides}, jobs=jobs)
-        rows += [{"loss": loss, **run_row(record, data_root)} for record in records]
+    for backbone in on or backbones(profile):
+        for loss, overrides in LOSSES.items():
+            records = run_records(cells, Path(runs) / backbone / loss, profile, data_root,
+                                  {"backbone": backbone, **overrides}, jobs=jobs)
+            rows += [{"backbone": backbone, "loss": loss, **run_row(record, data_root)}
+                     for record in records]
     return pd.DataFrame(rows)
 
 
+def configurations(table: pd.DataFrame) -> list[str]:
+    """The columns that name a configuration of a run table: its backbone (when it has one),
+    loss and task."""
+    return [c for c in ("backbone", "loss", "task") if c in table.columns]
+
+
 def summary(table: pd.DataFrame) -> pd.DataFrame:
-    """Per loss and task: test F1 mean and spread (sample std) over seeds, and the runs of
-    each mode."""
-    grouped = table.groupby(["loss", "task"], sort=False)
-    out = grouped["test_f1"].agg(["mean", "std", "count"]).rename(
+    """Per configuration (:func:`configurations`): test F1 mean and spread (sample std) over
+    seeds, and the runs of each mode."""
+    keys = configurations(table)
+    out = table.groupby(keys, sort=False)["test_f1"].agg(["mean", "std", "count"]).rename(
         columns={"mean": "test_f1_mean", "std": "test_f1_std", "count": "seeds"})
-    modes = table.groupby(["loss", "task"], sort=False)["mode"].value_counts().unstack(fill_value=0)
+    modes = table.groupby(keys, sort=False)["mode"].value_counts().unstack(fill_value=0)
     return out.join(modes).reset_index()
 
 
 def best_of(table: pd.DataFrame, restarts: int) -> pd.DataFrame:
     """What choosing among ``restarts`` trainings by validation alone would give: for every
-    set of that many seeds of a loss and task, the test F1 of the one of highest
-    ``val_sufficiency`` (ties to the higher ``val_video_auc``, then the lower seed); the mean
-    and spread of those F1 over the sets, per loss and task."""
+    set of that many seeds of a configuration (:func:`configurations`), the test F1 of the
+    one of highest ``val_sufficiency`` (ties to the higher ``val_video_auc``, then the lower
+    seed); the mean and spread of those F1 over the sets, per configuration."""
+    keys = configurations(table)
     rows = []
-    for (loss, task), runs in table.groupby(["loss", "task"], sort=False):
+    for names, runs in table.groupby(keys, sort=False):
         runs = runs.sort_values("seed")
         for chosen in itertools.combinations(range(len(runs)), restarts):
             group = runs.iloc[list(chosen)]
             pick = group.sort_values(["val_sufficiency", "val_video_auc", "seed"],
                                      ascending=[False, False, True], kind="stable").iloc[0]
-            rows.append({"loss": loss, "task": task, "test_f1": pick["test_f1"]})
-    picked = pd.DataFrame(rows).groupby(["loss", "task"], sort=False)["test_f1"]
+            rows.append(dict(zip(keys, names)) | {"test_f1": pick["test_f1"]})
+    picked = pd.DataFrame(rows).groupby(keys, sort=False)["test_f1"]
     return picked.agg(["mean", "std", "count"]).rename(
         columns={"mean": "test_f1_mean", "std": "test_f1_std", "count": "sets"}).reset_index()
 

@@ -2,15 +2,18 @@
 
 Every point of a grid of a model's settings (e.g. ``lr`` and ``dropout``), for
 each variant, task and seed, is trained through :func:`timid.engine.train` with
-``test=False``. Both kept checkpoints of a run (``best`` on the model's
-validation criterion, and ``last``) are scored on the validation videos with
-video labels only (:func:`timid.metrics.video_metrics`): ``val_bce``, the BCE of
-each video's highest segment probability against its label (lower is better; it
-also sees calibration), and ``val_auc``, the video-level ROC-AUC. A finished run
-keeps its rows in ``<run>/validation.json`` and is not trained again. The tidy
-table (``task, variant, <settings>, seed, select, metric, value``) is saved as
-``sweep.csv``; :func:`summary` aggregates seeds (mean, std, n) and ranks the
-points by mean ``val_bce``.
+``test=False``, ``jobs`` runs at once in their own processes. Both kept checkpoints of a
+run (``best``, the one its ``select`` rule keeps on validation, and ``last``) are scored on
+the validation videos with video labels only (:func:`timid.metrics.video_metrics`):
+``val_bce``, the BCE of each video's highest segment probability against its label (lower
+is better; it also sees calibration), ``val_auc``, the video-level ROC-AUC, and
+``val_sufficiency``, the share of mistake videos whose flagged segments alone still read
+as a mistake (:func:`timid.experiments.stability.evidence_sufficiency`: it tells a run that
+flags the mistake from one that flags the segments after it, which the video metrics
+cannot). A finished run keeps its rows in ``<run>/validation.json`` and is not trained
+again. The tidy table (``task, variant, <settings>, seed, select, metric, value``) is saved
+as ``sweep.csv``; :func:`summary` aggregates seeds (mean, std, n) and ranks the points by
+mean ``val_bce``.
 """
 
 from __future__ import annotations
@@ -27,8 +30,9 @@ from timid.errors import TimidError
 from timid.experiments.stats import aggregate
 from timid.io import atomic_write_json, atomic_write_text, read_json
 
-SELECTIONS = {"best": "best.ckpt", "last": "last.ckpt"}
+CHECKPOINTS = {"best": "best.ckpt", "last": "last.ckpt"}
 METRICS = {"val_bce": "video_bce", "val_auc": "video_roc_auc"}
+SUFFICIENCY = "val_sufficiency"
 RECORD = "validation.json"
 
 
@@ -44,61 +48,90 @@ def point_name(variant: str, point: dict[str, Any]) -> str:
 
 def validation_rows(run_dir: Path, items: list) -> list[dict[str, Any]]:
     """The validation metrics of a run's best and last checkpoints."""
+    from timid.data import LoadedVideo
     from timid.engine import load, score_items
+    from timid.experiments.stability import evidence_sufficiency
     from timid.metrics import video_metrics
 
+    items = [LoadedVideo.of(item) for item in items]
     rows = []
-    for select, name in SELECTIONS.items():
-        scores, _ = score_items(load(run_dir / "checkpoints" / name), items)
-        found = video_metrics(scores)
-        rows += [{"select": select, "metric": metric, "value": float(found[key])}
-                 for metric, key in METRICS.items()]
+    for select, name in CHECKPOINTS.items():
+        module = load(run_dir / "checkpoints" / name)
+        scores, _ = score_items(module, items)
+        found = {metric: video_metrics(scores)[key] for metric, key in METRICS.items()}
+        found[SUFFICIENCY] = evidence_sufficiency(module, items, [s.probabilities for s in scores])
+        rows += [{"select": select, "metric": metric, "value": float(value)}
+                 for metric, value in found.items()]
     return rows
+
+
+def train_run(run_dir: Path, setup: dict[str, Any], data_root, options: dict[str, Any]) -> None:
+    """Train one run of the sweep (validation only, resumable)."""
+    from timid.engine import train
+
+    train(setup["dataset"], setup["task"], model=setup["model"], variant=setup["variant"],
+          profile=setup["profile"], out=run_dir, data_root=data_root, seed=setup["seed"],
+          progress=False, resume=True, test=False, **(options | setup["point"]))
 
 
 def sweep(dataset: str, tasks: Iterable[str], grid: dict[str, Iterable[Any]],
           seeds: Iterable[int] = (0, 1, 2), *, out: str | os.PathLike, model: str = "timid",
           variants: Iterable[str] | None = None, profile: str = "default",
           data_root: str | os.PathLike | None = None, progress: bool = True,
-          **options: Any) -> pd.DataFrame:
+          jobs: int = 1, **options: Any) -> pd.DataFrame:
     """Train every (task, variant, point, seed) without testing; the tidy validation table.
 
-    ``options`` go to every training run (``epochs``, ``backbone``, ...). The table is
-    written to ``<out>/sweep.csv`` and its :func:`summary` to ``<out>/summary.csv``.
+    ``options`` go to every training run (``epochs``, ``backbone``, ...); ``jobs`` runs train
+    at once (:func:`timid.experiments.grid.in_processes`). The table is written to
+    ``<out>/sweep.csv`` and its :func:`summary` to ``<out>/summary.csv``.
     """
     from tqdm.auto import tqdm
 
     from timid.data import load_training_data
-    from timid.engine import train
+    from timid.experiments.grid import in_processes
     from timid.models import get_spec
     from timid.profiles import get_profile
 
     out, points = Path(out), grid_points(grid)
     if not points:
         raise TimidError("the sweep grid is empty")
+    if jobs < 1:
+        raise TimidError(f"jobs must be at least 1, not {jobs}")
     variants = list(variants or get_spec(model).variants[:1])
     features = get_profile(profile).features
-    runs = list(itertools.product(tasks, variants, points, seeds))
-    rows, validation = [], {}
-    for task, variant, point, seed in tqdm(runs, desc="sweep", unit="run", disable=not progress):
-        run_dir = out / task / model / point_name(variant, point) / f"seed{seed}"
+    runs = []
+    for task, variant, point, seed in itertools.product(tasks, variants, points, seeds):
         setup = {"dataset": dataset, "model": model, "variant": variant, "task": task,
                  "seed": seed, "point": point, "options": options, "profile": profile}
-        record = run_dir / RECORD
-        if record.is_file() and read_json(record).get("setup") == setup:
-            found = read_json(record)["rows"]
-        else:
-            train(dataset, task, model=model, variant=variant, profile=profile, out=run_dir,
-                  data_root=data_root, seed=seed, progress=False, resume=True, test=False,
-                  **(options | point))
-            if task not in validation:
-                validation[task] = load_training_data(
-                    dataset, task, options.get("backbone") or features.backbone,
-                    options.get("prompt_encoder") or features.prompt_encoder, data_root).val
-            found = validation_rows(run_dir, validation[task])
-            atomic_write_json(record, {"setup": setup, "rows": found})
-        rows += [{"task": task, "variant": variant, **point, "seed": seed,
-                  **{key: row[key] for key in ("select", "metric", "value")}} for row in found]
+        runs.append((out / task / model / point_name(variant, point) / f"seed{seed}", setup))
+    found = {index: read_json(run_dir / RECORD)["rows"] for index, (run_dir, setup) in enumerate(runs)
+             if (run_dir / RECORD).is_file() and read_json(run_dir / RECORD).get("setup") == setup}
+    todo = [index for index in range(len(runs)) if index not in found]
+    validation = {}
+
+    def record(index: int) -> None:
+        run_dir, setup = runs[index]
+        task = setup["task"]
+        if task not in validation:
+            validation[task] = load_training_data(
+                dataset, task, options.get("backbone") or features.backbone,
+                options.get("prompt_encoder") or features.prompt_encoder, data_root).val
+        found[index] = validation_rows(run_dir, validation[task])
+        atomic_write_json(run_dir / RECORD, {"setup": setup, "rows": found[index]})
+
+    with tqdm(total=len(runs), initial=len(found), desc="sweep", unit="run",
+              disable=not progress) as bar:
+        calls = [(train_run, (*runs[index], data_root, options)) for index in todo]
+        finished = in_processes(calls, jobs) if jobs > 1 and len(todo) > 1 else (
+            (position, function(*args)) for position, (function, args) in enumerate(calls))
+        for position, _ in finished:
+            record(todo[position])
+            bar.update()
+    rows = []
+    for index, (_, setup) in enumerate(runs):
+        rows += [{"task": setup["task"], "variant": setup["variant"], **setup["point"],
+                  "seed": setup["seed"], **{key: row[key] for key in ("select", "metric", "value")}}
+                 for row in found[index]]
     table = pd.DataFrame(rows)
     atomic_write_text(out / "sweep.csv", table.to_csv(index=False))
     atomic_write_text(out / "summary.csv", summary(table, list(grid)).to_csv(index=False))
@@ -115,8 +148,8 @@ def summary(table: pd.DataFrame, settings: list[str]) -> pd.DataFrame:
     wide.columns = [f"{metric}_{stat}" for stat, metric in wide.columns]
     wide = wide.reset_index()
     wide["seeds"] = long.groupby(list(keys[:-1]), sort=False)["n"].min().values
-    ordered = [c for c in ("val_bce_mean", "val_bce_std", "val_auc_mean", "val_auc_std")
-               if c in wide.columns]
+    ordered = [c for c in ("val_bce_mean", "val_bce_std", "val_auc_mean", "val_auc_std",
+                           f"{SUFFICIENCY}_mean", f"{SUFFICIENCY}_std") if c in wide.columns]
     wide = wide[[*keys[:-1], *ordered, "seeds"]]
     return wide.sort_values(["task", "val_bce_mean"]).reset_index(drop=True)
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from timid.models.recipe import TrainingRecipe
+
 
 @dataclass(frozen=True, kw_only=True)
 class LSTMAENetwork:
@@ -21,9 +23,10 @@ class LSTMAEConfig(LSTMAENetwork):
     feature_dim: int
 
 
-@dataclass(frozen=True)
-class LSTMAESettings(LSTMAENetwork):
-    """The LSTM auto-encoder's section of a profile: the :class:`LSTMAENetwork` sizes and the recipe.
+@dataclass(frozen=True, kw_only=True)
+class LSTMAESettings(TrainingRecipe, LSTMAENetwork):
+    """The LSTM auto-encoder's section of a profile: the :class:`LSTMAENetwork` sizes and the
+    recipe (:class:`~timid.models.recipe.TrainingRecipe`).
 
     The paper gives none; these are ours: one LSTM layer of 128 units each way, a
     64-d code, Adam at 1e-3 on the mean squared reconstruction error of the normal
@@ -31,6 +34,4 @@ class LSTMAESettings(LSTMAENetwork):
     """
 
     lr: float = 1e-3
-    epochs: int = 50
     batch_size: int = 16
-    max_seqlen: int = 200

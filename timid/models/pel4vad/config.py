@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from timid.models.recipe import MILRecipe
 from timid.models.timid.config import BRIDGE_TASKS
 
 SMOOTHING = ("none", "slide", "fixed")
@@ -60,9 +61,11 @@ class PEL4VADConfig(PEL4VADNetwork):
     text_dim: int
 
 
-@dataclass(frozen=True)
-class PEL4VADSettings(PEL4VADNetwork):
-    """PEL4VAD's section of a profile: the :class:`PEL4VADNetwork` fields and the recipe.
+@dataclass(frozen=True, kw_only=True)
+class PEL4VADSettings(MILRecipe, PEL4VADNetwork):
+    """PEL4VAD's section of a profile: the :class:`PEL4VADNetwork` fields and the recipe
+    (:class:`~timid.models.recipe.MILRecipe` with the release's defaults and the weight of
+    the alignment term).
 
     Recipe as released: Adam at 5e-4, 50 epochs, a cosine schedule of period 60 epochs
     (``T_max=60``), batches of 128 (crop files, each a sample of its own there) binned to
@@ -73,12 +76,9 @@ class PEL4VADSettings(PEL4VADNetwork):
     """
 
     lr: float = 5e-4
-    epochs: int = 50
     batch_size: int = 128
-    max_seqlen: int = 200
+    schedule_period: int | None = 60
     alignment_weight: float = 1.0
-    select: str = "auc"
-    schedule_period: int = 60
 
 
 def variant_settings(variant: str, settings: PEL4VADSettings, task: str = "") -> PEL4VADSettings:

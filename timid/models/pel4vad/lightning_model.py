@@ -24,7 +24,6 @@ from timid.data import TrainingData, feature_statistics
 from timid.models.base import MistakeModel, settings_fields
 from timid.models.pel4vad.config import PEL4VADConfig, PEL4VADNetwork, PEL4VADSettings, variant_settings
 from timid.models.pel4vad.torch_model import PEL4VAD, mil_bce, prompt_alignment_loss, smooth_scores
-from timid.models.timid.config import SELECTIONS
 
 
 class PEL4VADModule(MistakeModel):
@@ -43,9 +42,6 @@ class PEL4VADModule(MistakeModel):
         settings = settings if isinstance(settings, dict) else asdict(settings or PEL4VADSettings())
         self.save_hyperparameters(ignore=["prompts", "feature_stats"])
         self.config, self.recipe = PEL4VADConfig(**config), PEL4VADSettings(**settings)
-        if self.recipe.select not in SELECTIONS:
-            raise ValueError(f"unknown select {self.recipe.select!r} "
-                             f"(choose from: {', '.join(SELECTIONS)})")
         self.model = PEL4VAD(self.config)
         self.register_data_buffers(self.config.feature_dim, self.config.text_dim, prompts,
                                    feature_stats)
@@ -90,4 +86,4 @@ class PEL4VADModule(MistakeModel):
         return mil_bce(probabilities, lengths, labels)
 
     def configure_optimizers(self):
-        return self.adam_cosine(self.parameters(), self.recipe.lr, self.recipe.schedule_period)
+        return self.adam_cosine(self.parameters(), self.recipe.lr, self.recipe.period)

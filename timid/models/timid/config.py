@@ -44,9 +44,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from timid.models.recipe import MILRecipe
+
 BLOCKS = ("full", "semantic_only", "temporal_only")
 INITS = ("default", "xavier")
-SELECTIONS = ("auc", "best", "last")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -95,33 +96,20 @@ class TIMIDConfig(TIMIDNetwork):
         return self.cross_dim or self.hidden_dim
 
 
-@dataclass(frozen=True)
-class Recipe:
-    """How TIMID is trained (apart from the network): optimiser, loss weight, loaders, selection.
+@dataclass(frozen=True, kw_only=True)
+class Recipe(MILRecipe):
+    """How TIMID is trained (apart from the network): the shared :class:`MILRecipe` (optimiser,
+    loaders, checkpoint rule, schedule) and the weights of its loss's terms.
 
-    ``select``: which epoch's checkpoint is kept, on validation only: ``auc`` the highest
-    video-level ROC-AUC (ties to the lower MIL BCE), ``best`` the lowest MIL BCE, ``last``
-    the last epoch. ``auc`` is the default because the lowest BCE can be an untrained
-    network's: on the default dataset it kept epoch 0 of one seed (mutex, test F1 1.9).
+    ``select`` defaults to ``auc`` because the lowest validation BCE (``best``) can be an
+    untrained network's: on the default dataset it kept epoch 0 of one seed (mutex, test F1 1.9).
 
     ``sparsity_weight``: the weight of a sparsity prior on the mistake videos' segment
     probabilities (:func:`timid.models.timid.loss.sparsity`); 0, the paper's loss.
     """
 
-    lr: float = 5e-5
-    epochs: int = 50
-    batch_size: int = 12
-    max_seqlen: int = 200
     contrastive_weight: float = 1.0
     sparsity_weight: float = 0.0
-    select: str = "auc"
-    schedule_period: int | None = None  # the cosine schedule's period in epochs; None: epochs
-
-    def __post_init__(self) -> None:
-        if self.schedule_period is not None and self.schedule_period < 1:
-            raise ValueError(f"schedule_period must be at least 1, got {self.schedule_period}")
-        if self.select not in SELECTIONS:
-            raise ValueError(f"unknown select {self.select!r} (choose from: {', '.join(SELECTIONS)})")
 
 
 @dataclass(frozen=True)

@@ -148,8 +148,7 @@ class TIMIDModule(MistakeModel):
         return F.binary_cross_entropy(pooled.clamp(1e-7, 1 - 1e-7), labels.float())
 
     def configure_optimizers(self):
-        return self.adam_cosine(self.parameters(), self.recipe.lr,
-                                self.recipe.schedule_period or self.recipe.epochs)
+        return self.adam_cosine(self.parameters(), self.recipe.lr, self.recipe.period)
 
     def score_causal(self, item) -> np.ndarray:
         return self.score_video(item, causal=True)
