@@ -9,13 +9,14 @@ import pytest
 from test_features_support import make_dataset, write_video
 
 from timid import paths
-from timid.checks import OtherSettings, check_feature_entry, check_labels, load_labels, load_npy, verify_dataset
+from timid.checks import check_labels, load_labels, load_npy, verify_dataset
 from timid.cli import main
 from timid.errors import TimidError
 from timid.features.cache import extract_dataset, verify_features
+from timid.features.config import FeatureConfig
+from timid.features.format import OtherSettings, check_feature_entry
 from timid.io import atomic_write_json, sha256_file
 from timid.manifest import load_manifest, save_manifest
-from timid.profiles import FeatureConfig
 
 CONFIG = FeatureConfig(input_size=64, frames_per_segment=2, batch_size=16)
 

@@ -46,7 +46,7 @@ def write_mp4(path: Path, n_frames: int, width: int = 32, height: int = 32) -> P
 
 def real_backbone_metadata() -> dict:
     from timid.features.cache import backbone_for
-    from timid.profiles import FeatureConfig
+    from timid.features.config import FeatureConfig
 
     return backbone_for(FeatureConfig(input_size=32, frames_per_segment=2)).metadata()
 

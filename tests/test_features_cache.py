@@ -21,9 +21,9 @@ from timid.features.cache import (
     read_features,
     write_prompt_features,
 )
+from timid.features.config import FeatureConfig
 from timid.features.prompts import get_prompt_encoder
 from timid.features.segments import num_segments
-from timid.profiles import FeatureConfig
 
 CONFIG = FeatureConfig(input_size=64, frames_per_segment=2, batch_size=16, precision="fp32")
 BACKBONE = CONFIG.backbone

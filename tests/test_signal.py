@@ -13,10 +13,10 @@ from timid import paths
 from timid.errors import TimidError
 from timid.experiments import signal
 from timid.features.cache import extract_dataset, read_features
+from timid.features.config import FeatureConfig
 from timid.features.trace import DIM, NOISE, PROPOSITIONS, TraceBackbone, proposition_shares
 from timid.io import atomic_write_json
 from timid.manifest import load_manifest, save_manifest
-from timid.profiles import FeatureConfig
 
 TRACE = FeatureConfig(backbone="trace", input_size=64, frames_per_segment=2)
 

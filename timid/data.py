@@ -37,11 +37,11 @@ from torch.utils.data import DataLoader, Dataset
 
 from timid import paths, tasksets
 from timid.checks import load_labels
+from timid.domains import REAL_DOMAIN
 from timid.errors import TimidError
 from timid.features.cache import check_features, check_prompts, load_prompt_features, read_features, read_metadata
 from timid.features.segments import SEGMENT_LENGTH, num_segments
 from timid.manifest import DOMAINS, load_manifest
-from timid.release import REAL_DOMAIN
 
 RELEASE_PREFIX = "release:"
 TASK_SEPARATOR = "/"  # test sets of a several-task run: "<domain>/<task>"

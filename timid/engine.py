@@ -41,6 +41,7 @@ from timid.data import (
     release_training_data,
 )
 from timid.devices import check_accelerator
+from timid.domains import TEST_DOMAINS
 from timid.errors import TimidError
 from timid.features.segments import SEGMENT_LENGTH
 from timid.io import atomic_write_json, read_json
@@ -52,7 +53,6 @@ from timid.models.base import CHECKPOINT_KEY, MistakeModel
 from timid.predict import DEFAULT_THRESHOLD, Prediction, mistake_intervals, video_fps
 from timid.profiles import get_profile
 from timid.quiet import quiet_lightning
-from timid.release import TEST_DOMAINS
 
 TEST_SCORES = "test_scores.json"  # beside metrics.json: every test video's segment scores
 

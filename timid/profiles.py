@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from timid.errors import TimidError
-from timid.features.segments import SEGMENT_LENGTH
+from timid.features.config import FeatureConfig
 from timid.models.lstm_ae.config import LSTMAESettings
 from timid.models.pel4vad.config import PEL4VADSettings
 from timid.models.qwen_vl.config import QwenVLConfig
@@ -62,24 +62,6 @@ class ArmConfig:
     test_fraction: float = 0.2
     val_fraction: float = 0.2  # of the training episodes
     workers: int = 2
-
-
-PRECISIONS = ("fp32", "bf16")  # feature extraction: float32, or bfloat16 autocast
-
-
-@dataclass(frozen=True)
-class FeatureConfig:
-    """Feature extraction (:mod:`timid.features`)."""
-
-    backbone: str = "efficientnet_lite0"
-    weights: str | None = None
-    prompt_encoder: str = "minilm"
-    segment_length: int = SEGMENT_LENGTH
-    frames_per_segment: int = 4
-    input_size: int = 224
-    crops: int = 1
-    batch_size: int = 64  # frames per forward pass
-    precision: str = "fp32"  # or "bf16": autocast, ~1.4x faster on CPUs with AVX512-BF16/AMX
 
 
 @dataclass(frozen=True)

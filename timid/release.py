@@ -33,13 +33,9 @@ import numpy as np
 from timid.errors import TimidError
 from timid.features.segments import SEGMENT_LENGTH
 from timid.io import atomic_path, atomic_write_json, read_json, running, sha256_file
-from timid.manifest import DOMAINS as MANIFEST_DOMAINS
 from timid.paths import REPO_ROOT, UnsafeName, check_name, data_root
 
 BENCHMARKS = ("mutex", "ordering", "bridge", "mutex_real", "ordering_real")
-REAL_DOMAIN = "real"  # the test domain of the ``_real`` benchmarks
-#: Test domains of either source: a generated dataset's, then the release's real videos.
-TEST_DOMAINS = (*MANIFEST_DOMAINS, REAL_DOMAIN)
 SPLITS = ("train", "test")
 FEATURE_DIM = 1024
 PIN_FILE = REPO_ROOT / "data_manifests" / "release.json"

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 
 from timid.commands import add_data_root_argument
-from timid.release import TEST_DOMAINS
+from timid.domains import TEST_DOMAINS
 
 HELP = "evaluate a checkpoint on a dataset's test split"
 

@@ -18,7 +18,7 @@ from contextlib import contextmanager
 
 from timid.commands import add_data_root_argument, add_profile_argument, add_wait_argument, positive_int
 from timid.devices import ACCELERATORS, check_accelerator
-from timid.profiles import PRECISIONS
+from timid.features.config import PRECISIONS
 
 HELP = "extract video and prompt features of a dataset"
 

@@ -25,12 +25,12 @@ from torch import nn
 from torch.nn.utils.fusion import fuse_conv_bn_weights
 
 from timid.errors import TimidError
+from timid.features.config import PRECISIONS
 from timid.features.crops import check_crops, crop_views, decode_size
 from timid.features.pretrained import resolve_pretrained, weights_file
 from timid.features.segments import SEGMENT_LENGTH
 from timid.features.video import SegmentReader
 from timid.io import sha256_file
-from timid.profiles import PRECISIONS
 
 
 class VideoBackbone(ABC):

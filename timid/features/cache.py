@@ -3,7 +3,7 @@
 Each video's features go to :func:`timid.paths.feature_path` with a JSON of the
 same stem beside it: the backbone metadata (what determines the numbers), the
 video's fps, frame count, segment count ``T`` and sha256. An entry that passes
-:func:`timid.checks.check_feature_entry` (JSON equal to the request, video
+:func:`timid.features.format.check_feature_entry` (JSON equal to the request, video
 unchanged, a finite float32 array of the size its JSON gives) is skipped; a bad
 one (unreadable JSON or array, wrong shape, NaN, another frame count, a changed
 video) is extracted again; a sound entry made with other settings is an error
@@ -27,24 +27,17 @@ import numpy as np
 import torch
 
 from timid import paths
-from timid.checks import (
-    OtherSettings,
-    Problem,
-    check_feature_entry,
-    check_features,
-    dataset_manifest,
-    load_feature_metadata,
-    load_npy,
-)
+from timid.checks import Problem, dataset_manifest, load_npy
 from timid.errors import TimidError
 from timid.features.backbones import VideoBackbone, get_backbone
+from timid.features.config import FeatureConfig
 from timid.features.distributed import run_jobs
+from timid.features.format import OtherSettings, check_feature_entry, check_features, load_feature_metadata
 from timid.features.prompts import PromptEncoder, encode_prompt_pair, get_prompt_encoder
 from timid.features.video import VideoError
 from timid.io import atomic_save_npy, atomic_write_json, sha256_file
 from timid.manifest import Episode, Manifest, load_manifest
 from timid.paths import metadata_path
-from timid.profiles import FeatureConfig
 
 
 def backbone_for(config: FeatureConfig, device: str = "cpu") -> VideoBackbone:
@@ -58,7 +51,7 @@ def entry_problem(out: Path, request: dict[str, Any], episode: Episode,
                   video_sha256: str | None) -> TimidError | None:
     """Why a video's cache entry cannot be used as it is (None: it can).
 
-    An :class:`~timid.checks.OtherSettings` for a sound entry made with other
+    An :class:`~timid.features.format.OtherSettings` for a sound entry made with other
     settings, a :class:`TimidError` naming the file for a missing or bad one.
     """
     try:
@@ -166,7 +159,7 @@ def read_features(path: Path, backbone: str | None = None) -> np.ndarray:
     """The one reader of cached features: ``(C, T, D)`` float32, checked against its JSON.
 
     The array must be finite and, when its JSON is there, pass
-    :func:`timid.checks.check_feature_entry` and be of ``backbone`` if given.
+    :func:`timid.features.format.check_feature_entry` and be of ``backbone`` if given.
     """
     path = Path(path)
     if not path.is_file():

@@ -29,10 +29,11 @@ instead of the engine knowing it:
 The training step, loss and optimiser are the model's own. A features model
 that keeps its training ``recipe`` (a :class:`timid.models.recipe.TrainingRecipe`:
 ``epochs``, ``batch_size``, ``max_seqlen``, and a weakly supervised model's ``select``)
-gets the Trainer and loader arguments and the checkpoint choice from it, and shares one way of scoring: its :meth:`crop_scores` of a video's crops
-are averaged (:meth:`fused_scores`), then mapped to probabilities
-(:meth:`calibrate`) by :meth:`score_video`; the default :meth:`validation_step`
-scores a weakly supervised model's validation videos the same way. The
+gets the Trainer and loader arguments and the checkpoint choice from it, and shares
+one way of scoring: its :meth:`crop_scores` of a video's crops are averaged
+(:meth:`fused_scores`), then mapped to probabilities (:meth:`calibrate`) by
+:meth:`score_video`; the default :meth:`validation_step` scores a weakly supervised
+model's validation videos the same way. The
 checkpoint holds what prediction needs: the model name (``checkpoint["timid_model"]``),
 and in ``hparams`` the task, dataset, variant and feature metadata; the prompt
 features and feature statistics are buffers (:meth:`register_data_buffers`). The
