@@ -24,7 +24,7 @@ import multiprocessing
 import os
 import time
 from collections.abc import Iterable
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -172,7 +172,7 @@ def in_processes(calls: list[tuple[Any, tuple]], jobs: int):
                              initializer=_share_cores, initargs=(threads,)) as pool:
         pending = {pool.submit(function, *args): index for index, (function, args) in enumerate(calls)}
         while pending:
-            done, _ = wait(pending, return_when=FIRST_EXCEPTION)
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 index = pending.pop(future)
                 if future.exception() is not None:
