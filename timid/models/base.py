@@ -67,6 +67,13 @@ CHECKPOINT_KEY = "timid_model"
 ALARM_KEY = "timid_alarm"
 
 
+def settings_dict(cls: type, value: Any = None) -> dict[str, Any]:
+    """A model's config or settings as the plain dict its checkpoint's ``hparams`` keep:
+    ``value`` a ``cls`` dataclass, a dict of its fields (checked and completed with the
+    defaults by building ``cls``) or ``None`` (the defaults)."""
+    return asdict(value if isinstance(value, cls) else cls(**(value or {})))
+
+
 def settings_fields(settings: Any, target: type) -> dict[str, Any]:
     """The fields of the dataclass ``settings`` that the dataclass ``target`` also has."""
     wanted = {f.name for f in fields(target)}

@@ -8,6 +8,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import pandas as pd
 
+from timid.models.base import VAL_AUC, VAL_BCE
 from timid.viz.tables import column_name
 
 #: Test metrics that are fractions, shown in percent (the paper's AP, AR, F1 and the AUCs).
@@ -29,13 +30,13 @@ def plot_training_curves(log: pd.DataFrame, title: str = ""):
     """Training losses and validation loss / video ROC-AUC per epoch."""
     fig, (losses, val) = plt.subplots(1, 2, figsize=(10, 3.2))
     for column, label in (("train/loss", "train total"), ("train/bce", "train MIL BCE"),
-                          ("train/contrastive", "train contrastive"), ("val/bce", "val MIL BCE")):
+                          ("train/contrastive", "train contrastive"), (VAL_BCE, "val MIL BCE")):
         if column in log:
             losses.plot(log["epoch"], log[column], marker=".", label=label)
     losses.set(xlabel="epoch", ylabel="loss", title="losses")
     losses.legend(fontsize=8)
-    if "val/video_auc" in log:
-        val.plot(log["epoch"], log["val/video_auc"], marker=".", color="tab:purple")
+    if VAL_AUC in log:
+        val.plot(log["epoch"], log[VAL_AUC], marker=".", color="tab:purple")
     val.set(xlabel="epoch", ylabel="ROC-AUC", ylim=(-0.02, 1.02), title="validation video ROC-AUC")
     fig.suptitle(title)
     fig.tight_layout()

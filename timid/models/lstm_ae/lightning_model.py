@@ -13,7 +13,6 @@ its calibrated error (crops: errors averaged before the calibration).
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -21,7 +20,7 @@ import torch
 
 from timid.data import TrainingData, feature_statistics
 from timid.errors import TimidError
-from timid.models.base import MistakeModel, settings_fields
+from timid.models.base import MistakeModel, settings_dict, settings_fields
 from timid.models.lstm_ae.config import LSTMAEConfig, LSTMAENetwork, LSTMAESettings
 from timid.models.lstm_ae.torch_model import ErrorCalibration, LSTMAutoEncoder, reconstruction_error
 
@@ -40,8 +39,7 @@ class LSTMAEModule(MistakeModel):
                  feature_meta: dict[str, Any] | None = None,
                  feature_stats: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         super().__init__()
-        config = config if isinstance(config, dict) else asdict(config)
-        settings = settings if isinstance(settings, dict) else asdict(settings or LSTMAESettings())
+        config, settings = settings_dict(LSTMAEConfig, config), settings_dict(LSTMAESettings, settings)
         self.save_hyperparameters(ignore=["feature_stats"])
         self.config, self.recipe = LSTMAEConfig(**config), LSTMAESettings(**settings)
         self.model = LSTMAutoEncoder(self.config)

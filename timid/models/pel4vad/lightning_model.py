@@ -14,14 +14,13 @@ the release smooths at inference, the ``release`` variant not at all). Variants:
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 import torch
 
 from timid.data import TrainingData, feature_statistics
-from timid.models.base import MistakeModel, settings_fields
+from timid.models.base import MistakeModel, settings_dict, settings_fields
 from timid.models.pel4vad.config import PEL4VADConfig, PEL4VADNetwork, PEL4VADSettings, variant_settings
 from timid.models.pel4vad.torch_model import PEL4VAD, mil_bce, prompt_alignment_loss, smooth_scores
 
@@ -38,8 +37,7 @@ class PEL4VADModule(MistakeModel):
                  feature_meta: dict[str, Any] | None = None, prompts: np.ndarray | None = None,
                  feature_stats: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         super().__init__()
-        config = config if isinstance(config, dict) else asdict(config)
-        settings = settings if isinstance(settings, dict) else asdict(settings or PEL4VADSettings())
+        config, settings = settings_dict(PEL4VADConfig, config), settings_dict(PEL4VADSettings, settings)
         self.save_hyperparameters(ignore=["prompts", "feature_stats"])
         self.config, self.recipe = PEL4VADConfig(**config), PEL4VADSettings(**settings)
         self.model = PEL4VAD(self.config)

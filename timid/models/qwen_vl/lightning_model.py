@@ -23,7 +23,6 @@ GPU when there is one (the engine loads checkpoints on the CPU).
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -33,13 +32,11 @@ from torch.nn import functional as F
 from timid.data import TrainingData
 from timid.errors import TimidError
 from timid.features.video import SegmentReader
-from timid.models.base import MistakeModel
+from timid.models.base import VAL_BCE, MistakeModel, settings_dict
 from timid.models.qwen_vl.config import VARIANTS, QwenVLConfig
 from timid.models.qwen_vl.torch_model import SegmentScorer, load_qwen, unavailable_reason, with_lora
 from timid.models.timid.loss import mil_pool
 from timid.specs import get_task
-
-MONITOR = "val/bce"
 
 
 class QwenVLModule(MistakeModel):
@@ -55,7 +52,7 @@ class QwenVLModule(MistakeModel):
         super().__init__()
         if variant not in VARIANTS:
             raise ValueError(f"unknown variant {variant!r} (choose from: {', '.join(VARIANTS)})")
-        settings = settings if isinstance(settings, dict) else asdict(settings or QwenVLConfig())
+        settings = settings_dict(QwenVLConfig, settings)
         self.save_hyperparameters()
         self.options = QwenVLConfig(**settings)
         spec = get_task(task)
@@ -87,7 +84,7 @@ class QwenVLModule(MistakeModel):
         return {"max_epochs": self.options.epochs, "deterministic": "warn"}
 
     def checkpoint_monitor(self) -> tuple[str, str]:
-        return MONITOR, "min"
+        return VAL_BCE, "min"
 
     def state_dict(self, *args, **kwargs) -> dict[str, Any]:
         """Only the trained parameters (LoRA adapters); the base model comes from its weights."""
@@ -127,13 +124,11 @@ class QwenVLModule(MistakeModel):
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
         loss = torch.stack([self.video_loss(item) for item in batch["items"]]).mean()
-        self.log("train/loss", loss, on_step=False, on_epoch=True, batch_size=len(batch["items"]),
-                 prog_bar=True)
-        return loss
+        return self.log_losses({"loss": loss}, len(batch["items"]))
 
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
         (item,) = batch["items"]
-        self.log(MONITOR, self.video_loss(item), on_epoch=True, batch_size=1, prog_bar=True)
+        self.log(VAL_BCE, self.video_loss(item), on_epoch=True, batch_size=1, prog_bar=True)
 
     def configure_optimizers(self):
         return torch.optim.AdamW([p for p in self.parameters() if p.requires_grad],

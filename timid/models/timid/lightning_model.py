@@ -18,7 +18,6 @@ every task it was trained or is tested on (``prompt_tasks``, buffer
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -27,14 +26,10 @@ from torch.nn import functional as F
 
 from timid.data import TrainingData, feature_statistics
 from timid.errors import TimidError
-from timid.models.base import MistakeModel, settings_fields
+from timid.models.base import MistakeModel, settings_dict, settings_fields
 from timid.models.timid.config import Recipe, TIMIDConfig, TIMIDNetwork, TIMIDSettings, variant_config, variant_recipe
 from timid.models.timid.loss import TIMIDLoss, mil_pool
 from timid.models.timid.torch_model import TIMID
-
-
-def _as(cls, value):
-    return value if isinstance(value, cls) else cls(**value)
 
 
 class TIMIDModule(MistakeModel):
@@ -52,7 +47,7 @@ class TIMIDModule(MistakeModel):
                  feature_stats: tuple[np.ndarray, np.ndarray] | None = None,
                  prompt_tasks: tuple[str, ...] = (), task_prompts: np.ndarray | None = None) -> None:
         super().__init__()
-        config, recipe = asdict(_as(TIMIDConfig, config)), asdict(_as(Recipe, recipe or {}))
+        config, recipe = settings_dict(TIMIDConfig, config), settings_dict(Recipe, recipe)
         # a one-task model keeps the hparams it always had
         self.save_hyperparameters(ignore=["prompts", "feature_stats", "task_prompts",
                                           *([] if prompt_tasks else ["prompt_tasks"])])

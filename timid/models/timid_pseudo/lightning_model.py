@@ -49,8 +49,4 @@ class PseudoMistakeModule(TIMIDModule):
         labels = torch.cat([torch.zeros_like(batch["labels"]), torch.ones_like(batch["labels"])])
         prompts = self.prompts_for(None if tasks is None else tasks + tasks)
         out = self(features, lengths, prompts)
-        losses = self.criterion(out.logits, out.features, lengths, labels)
-        for name, value in losses.items():
-            self.log(f"train/{name}", value, on_step=False, on_epoch=True,
-                     batch_size=len(labels), prog_bar=name == "loss", sync_dist=True)
-        return losses["loss"]
+        return self.log_losses(self.criterion(out.logits, out.features, lengths, labels), len(labels))
