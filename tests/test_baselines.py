@@ -183,9 +183,9 @@ def test_qwen_without_weights_says_so(qwen_tree, tmp_path):
 
 
 def test_the_7b_qwen_rows_are_not_measured_without_its_weights():
-    from timid.experiments import plans
+    from timid.experiments import chapters
 
-    cells, not_measured = plans.comparison("tiny")
+    cells, not_measured = chapters.comparison("tiny")
     assert "qwen2_5_vl" not in {c.model for c in cells}
     rows = not_measured[not_measured["model"] == "qwen2_5_vl"]
     assert list(rows["variant"]) == ["zero_shot", "finetuned"]

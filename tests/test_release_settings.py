@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from timid.data import LoadedVideo, TrainingData
-from timid.experiments import plans
+from timid.experiments import chapters
 from timid.models import MODELS
 from timid.models.pel4vad.lightning_model import PEL4VADModule
 from timid.models.timid.lightning_model import TIMIDModule
@@ -124,16 +124,16 @@ def test_pel4vad_fuses_crops_by_the_mean_of_their_probabilities_as_its_source_do
 
 def test_the_release_rows_stand_beside_the_defaults_on_the_same_cells():
     for profile in ("tiny", "default"):
-        cells = plans.releases(profile)
+        cells = chapters.releases(profile)
         pairs = {(c.model, c.variant) for c in cells}
         assert pairs == {("timid", "full"), ("timid", "release"), ("pel4vad", "default"),
                          ("pel4vad", "release")}
         for model, variant in pairs:
             mine = {(c.task, c.seed) for c in cells if (c.model, c.variant) == (model, variant)}
-            assert mine == {(t, s) for t in plans.ablation_tasks(profile) for s in plans.seeds(profile)}
-        ablation = {c for c in plans.ablation(profile) if c.variant in ("full", "release")}
+            assert mine == {(t, s) for t in chapters.ablation_tasks(profile) for s in chapters.seeds(profile)}
+        ablation = {c for c in chapters.ablation(profile) if c.variant in ("full", "release")}
         assert ablation <= set(cells)  # TIMID's rows are chapter 05's ablation cells themselves
-    compared = {(c.model, c.variant) for c in plans.comparison("default")[0]}
+    compared = {(c.model, c.variant) for c in chapters.comparison("default")[0]}
     assert ("pel4vad", "default") in compared and ("pel4vad", "release") not in compared
 
 
@@ -151,11 +151,11 @@ def test_the_release_tables_show_both_rows_and_the_gap_of_each_model():
             for metric, value in (("F1", f1 + noise), ("roc_auc", 0.7 + noise))]
     summary = aggregate(pd.DataFrame(rows, columns=["dataset", "model", "variant", "task", "seed",
                                                     "domain", "metric", "value"]))
-    table = release_table(summary, plans.RELEASES, "default")  # mutex has no release: left out
+    table = release_table(summary, chapters.RELEASES, "default")  # mutex has no release: left out
     assert list(table.index) == [("ordering", "timid", "full"), ("ordering", "timid", "release"),
                                  ("ordering", "pel4vad", "default"), ("ordering", "pel4vad", "release")]
     assert table.loc[("ordering", "timid", "release"), "F1 (%)"] == "30.0 ± 1.0"
     assert set(table["seeds"]) == {3}
-    gaps = releases_against_defaults(summary, plans.RELEASES)
+    gaps = releases_against_defaults(summary, chapters.RELEASES)
     assert gaps[["against", "release", "difference", "verdict"]].values.tolist() == [
         ["timid/full", "30.0 ± 1.0", -30.0, "loss"], ["pel4vad/default", "41.0 ± 1.0", 1.0, "within noise"]]

@@ -28,8 +28,8 @@ import pandas as pd
 
 from timid import paths, tasksets
 from timid.data import TASK_SEPARATOR
+from timid.experiments.chapters import seeds
 from timid.experiments.grid import Cell, grid
-from timid.experiments.plans import seeds
 from timid.experiments.stats import mean_std, verdict, versus_chance
 from timid.profiles import get_profile
 

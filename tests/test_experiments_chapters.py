@@ -5,42 +5,42 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from timid.experiments import plans
+from timid.experiments import chapters
 from timid.experiments.examples import pick_examples
 from timid.metrics import VideoScores
 from timid.profiles import get_profile
 
 
 def test_comparison_covers_every_registered_model_on_every_task_and_seed():
-    cells, not_measured = plans.comparison("default")
+    cells, not_measured = chapters.comparison("default")
     seeds = get_profile("default").experiments.seeds
     measured = {(c.model, c.variant) for c in cells}
     assert ("timid", "full") in measured and seeds >= 3
-    for model in plans.registered():
+    for model in chapters.registered():
         assert model in {m for m, _ in measured} | set(not_measured["model"])
     assert len(cells) == len(measured) * len(get_profile("default").dataset.tasks) * seeds
     assert {c.dataset for c in cells} == {"default"}
 
 
 def test_tiny_runs_one_seed_and_the_ablations_on_its_ablation_tasks():
-    assert {c.seed for c in plans.comparison("tiny")[0]} == {0}
-    ablation = plans.ablation("tiny")
+    assert {c.seed for c in chapters.comparison("tiny")[0]} == {0}
+    ablation = chapters.ablation("tiny")
     assert {c.task for c in ablation} == set(get_profile("tiny").experiments.ablation_tasks)
     assert [c.variant for c in ablation if c.seed == 0][0] == "full"
     assert {"no_prior", "no_causal"} <= {c.variant for c in ablation}
 
 
 def test_an_ablation_the_registry_lacks_is_an_error(monkeypatch):
-    monkeypatch.setattr(plans, "ABLATIONS", ("full", "no_such_switch"))
+    monkeypatch.setattr(chapters, "ABLATIONS", ("full", "no_such_switch"))
     with pytest.raises(ValueError, match="no_such_switch"):
-        plans.ablation("tiny")
-    assert {c.dataset for c in plans.shuffled("tiny")} == {"tiny-shuffled"}
+        chapters.ablation("tiny")
+    assert {c.dataset for c in chapters.shuffled("tiny")} == {"tiny-shuffled"}
 
 
 def test_release_cells_only_where_the_release_is_on_disk(tmp_path):
-    assert plans.release("tiny", tmp_path) == []
+    assert chapters.release("tiny", tmp_path) == []
     (tmp_path / "release" / "mutex").mkdir(parents=True)
-    cells = plans.release("tiny", tmp_path)
+    cells = chapters.release("tiny", tmp_path)
     assert cells and {c.dataset for c in cells} == {"release:mutex"}
 
 
@@ -70,7 +70,7 @@ def test_localisation_compares_scores_on_and_off_the_mistake_frames_of_mistake_v
 
 
 def test_arm_block_runs_the_table_i_models_on_the_profiles_arm_dataset_and_lists_the_rest():
-    cells, not_measured = plans.arm("default")
+    cells, not_measured = chapters.arm("default")
     assert {c.dataset for c in cells} == {"default-arm"} and {c.task for c in cells} == {"grasp"}
     pairs = {(c.model, c.variant) for c in cells} | set(zip(not_measured["model"], not_measured["variant"]))
     assert pairs == {("timid", "full"), ("lstm_ae", "default"), ("pel4vad", "default"),
@@ -78,11 +78,11 @@ def test_arm_block_runs_the_table_i_models_on_the_profiles_arm_dataset_and_lists
     assert not {("timid", "full"), ("lstm_ae", "default")} & set(zip(not_measured["model"], not_measured["variant"]))
     assert {c.seed for c in cells} == {0, 1, 2}
     assert len(cells) == 3 * len({(c.model, c.variant) for c in cells})
-    assert {c.seed for c in plans.arm("tiny")[0]} == {0}
+    assert {c.seed for c in chapters.arm("tiny")[0]} == {0}
 
 
 def test_measurable_splits_pairs_by_the_models_own_reason(monkeypatch):
-    monkeypatch.setattr(plans, "unavailable", lambda model, profile: "no weights" if model == "b" else None)
-    kept, missing = plans.measurable([("a", "x"), ("b", "y"), ("a", "z")], "tiny")
+    monkeypatch.setattr(chapters, "unavailable", lambda model, profile: "no weights" if model == "b" else None)
+    kept, missing = chapters.measurable([("a", "x"), ("b", "y"), ("a", "z")], "tiny")
     assert kept == [("a", "x"), ("a", "z")]
     assert missing.to_dict("records") == [{"model": "b", "variant": "y", "reason": "no weights"}]
