@@ -192,3 +192,16 @@ def test_run_findings_read_the_gap_between_telling_videos_apart_and_finding_the_
     close = run_findings("mutex", {"sim": {"F1": 0.5, "roc_auc": 0.9, "video_roc_auc": 0.93}})
     assert close.endswith("within 3 points: where it tells the videos apart, it also finds the "
                           "mistake inside them.")
+
+
+def test_one_layout_names_a_runs_folder_for_the_engine_and_the_grid(monkeypatch, tmp_path):
+    from pathlib import Path
+
+    from timid import paths
+    from timid.engine import default_out_dir
+
+    expected = Path("r") / "release_mutex" / "mutex" / "timid" / "full" / "seed2"
+    assert paths.run_dir("r", "release:mutex", "mutex", "timid", "full", 2) == expected
+    assert Cell("release:mutex", "timid", "full", "mutex", 2).run_dir("r") == expected
+    monkeypatch.setenv("TIMID_RUNS", str(tmp_path))
+    assert default_out_dir("release:mutex", "mutex", "timid", "full", 2) == tmp_path / expected.relative_to("r")

@@ -67,8 +67,8 @@ class TrainResult:
 
 
 def default_out_dir(dataset: str, task: str, model: str, variant: str, seed: int) -> Path:
-    """``<runs>/<dataset>/<task>/<model>/<variant>/seed<k>``."""
-    return paths.runs_dir() / dataset.replace(":", "_") / task / model / variant / f"seed{seed}"
+    """The run's folder under ``$TIMID_RUNS`` (:func:`timid.paths.run_dir`)."""
+    return paths.run_dir(paths.runs_dir(), dataset, task, model, variant, seed)
 
 
 def model_settings(cls: type[MistakeModel], profile: str, overrides: dict[str, Any]):

@@ -123,6 +123,13 @@ def prompt_feature_path(dataset: str, encoder: str, task: str, root=None) -> Pat
     return prompts_dir(dataset, encoder, root) / f"{check_name(task, 'task')}.npy"
 
 
+def run_dir(runs: str | os.PathLike, dataset: str, task: str, model: str, variant: str,
+            seed: int) -> Path:
+    """The one layout of a training run's folder: ``<runs>/<dataset>/<task>/<model>/<variant>/seed<k>``
+    (a release dataset's ``release:<benchmark>`` as ``release_<benchmark>``)."""
+    return Path(runs) / dataset.replace(":", "_") / task / model / variant / f"seed{seed}"
+
+
 def runs_dir(root: str | os.PathLike | None = None) -> Path:
     """Checkpoints and metrics: ``$TIMID_RUNS`` or ``./runs``."""
     if root is not None:

@@ -31,6 +31,7 @@ from typing import Any
 
 import pandas as pd
 
+from timid import paths
 from timid.errors import TimidError
 from timid.io import atomic_write_json, read_json
 
@@ -49,8 +50,7 @@ class Cell:
     seed: int
 
     def run_dir(self, runs: str | os.PathLike) -> Path:
-        return (Path(runs) / self.dataset.replace(":", "_") / self.task / self.model
-                / self.variant / f"seed{self.seed}")
+        return paths.run_dir(runs, self.dataset, self.task, self.model, self.variant, self.seed)
 
 
 def grid(datasets: Iterable[str], models: Iterable[tuple[str, str]], tasks: Iterable[str],
