@@ -16,7 +16,7 @@ from timid.data import LoadedVideo, load_training_data
 from timid.errors import TimidError
 from timid.experiments import sweep as sweep_module
 from timid.experiments.sweep import best_point, summary, sweep
-from timid.metrics import VideoScores, video_metrics
+from timid.metrics import VideoScores, paper_metrics, video_metrics
 
 OPTIONS = dict(epochs=2, backbone=BACKBONE, prompt_encoder=ENCODER)
 
@@ -37,14 +37,15 @@ def swept(tmp_path_factory):
 
 def test_every_point_seed_and_selection_has_every_metric(swept):
     root, table = swept
-    assert len(table) == 2 * 2 * 2 * 3  # lr values x seeds x (best, last) x metrics
-    assert set(table["metric"]) == {"val_bce", "val_auc", "val_sufficiency"}
+    assert len(table) == 2 * 2 * 2 * 4  # lr values x seeds x (best, last) x metrics
+    assert set(table["metric"]) == {"val_bce", "val_auc", "val_sufficiency", "val_f1"}
     assert set(table["select"]) == {"best", "last"}
     saved = pd.read_csv(root / "sw" / "sweep.csv")
     assert saved["value"].tolist() == pytest.approx(table["value"].tolist())
     ranked = summary(table, ["lr"])
     assert len(ranked) == 4 and (ranked["seeds"] == 2).all()
-    assert ranked["val_bce_mean"].is_monotonic_increasing
+    assert ranked["val_f1_mean"].is_monotonic_decreasing  # the validation F1 chooses
+    assert best_point(ranked, ["lr"])["val_f1_mean"].item() == ranked["val_f1_mean"].max()
     assert (root / "sw" / "summary.csv").is_file()
     assert len(best_point(ranked, ["lr"])) == 1
 
@@ -71,6 +72,12 @@ def test_validation_metrics_match_numpy(swept):
         sufficient.append(len(flagged) > 0 and module.score_video(
             dataclasses.replace(item, features=clip)).max() >= 0.5)
     assert row.set_index("metric")["value"]["val_sufficiency"] == pytest.approx(np.mean(sufficient))
+    # the paper's F1 on the validation segments, against their frame labels
+    scores = [module.score_video(item) for item in val]
+    truth = [VideoScores(item.key, item.label, p, item.load_frame_labels()).segment_ground_truth()
+             for item, p in zip(val, scores)]
+    f1 = paper_metrics(np.concatenate(scores), np.concatenate(truth))["F1"]
+    assert row.set_index("metric")["value"]["val_f1"] == pytest.approx(f1)
 
 
 def test_video_metrics_by_hand():
@@ -90,6 +97,27 @@ def test_a_finished_sweep_is_read_back(swept, monkeypatch):
     again = sweep("synth", ["mutex"], {"lr": [1e-3, 1e-2]}, [0, 1], out=root / "sw",
                   profile="tiny", data_root=root, progress=False, **OPTIONS)
     pd.testing.assert_frame_equal(again, table)
+
+
+def test_a_record_of_older_code_is_scored_again_without_training(swept, tmp_path, monkeypatch):
+    import shutil
+
+    from timid.io import atomic_write_json, read_json
+
+    root, table = swept
+    shutil.copytree(root / "sw", tmp_path / "sw")
+    record = tmp_path / "sw" / "mutex" / "timid" / "full_lr0.001" / "seed0" / "validation.json"
+    old = read_json(record)
+    atomic_write_json(record, old | {"rows": [r for r in old["rows"] if r["metric"] != "val_f1"]})
+
+    def must_not_train(*args, **kwargs):
+        raise AssertionError("a finished run was trained again")
+
+    monkeypatch.setattr(engine, "train", must_not_train)
+    again = sweep("synth", ["mutex"], {"lr": [1e-3, 1e-2]}, [0, 1], out=tmp_path / "sw",
+                  profile="tiny", data_root=root, progress=False, **OPTIONS)
+    pd.testing.assert_frame_equal(again, table)
+    assert {r["metric"] for r in read_json(record)["rows"]} >= {"val_f1"}
 
 
 def test_runs_trained_in_two_processes_give_the_same_table(swept, tmp_path):

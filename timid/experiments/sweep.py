@@ -1,19 +1,26 @@
 """A small hyper-parameter sweep, chosen on validation only (the test split is never read).
 
-Every point of a grid of a model's settings (e.g. ``lr`` and ``dropout``), for
-each variant, task and seed, is trained through :func:`timid.engine.train` with
-``test=False``, ``jobs`` runs at once in their own processes. Both kept checkpoints of a
-run (``best``, the one its ``select`` rule keeps on validation, and ``last``) are scored on
-the validation videos with video labels only (:func:`timid.metrics.video_metrics`):
-``val_bce``, the BCE of each video's highest segment probability against its label (lower
-is better; it also sees calibration), ``val_auc``, the video-level ROC-AUC, and
-``val_sufficiency``, the share of mistake videos whose flagged segments alone still read
-as a mistake (:func:`timid.experiments.stability.evidence_sufficiency`: it tells a run that
-flags the mistake from one that flags the segments after it, which the video metrics
-cannot). A finished run keeps its rows in ``<run>/validation.json`` and is not trained
-again. The tidy table (``task, variant, <settings>, seed, select, metric, value``) is saved
-as ``sweep.csv``; :func:`summary` aggregates seeds (mean, std, n) and ranks the points by
-mean ``val_bce``.
+Every point of a grid of a model's settings (e.g. ``lr`` and ``dropout``), for each variant,
+task and seed, is trained through :func:`timid.engine.train` with ``test=False``, ``jobs``
+runs at once in their own processes. Both kept checkpoints of a run (``best``, the one its
+``select`` rule keeps on validation, and ``last``) are scored on the validation videos:
+
+* with video labels only (:func:`timid.metrics.video_metrics`): ``val_bce``, the BCE of each
+  video's highest segment probability against its label (lower is better; it also sees
+  calibration), and ``val_auc``, the video-level ROC-AUC;
+* ``val_sufficiency``, also from video labels: the share of mistake videos whose flagged
+  segments alone still read as a mistake
+  (:func:`timid.experiments.stability.evidence_sufficiency`; it tells a run that flags the
+  mistake from one that flags the segments after it);
+* ``val_f1``, the paper's segment F1 with the validation split's frame labels: what chooses a
+  point (:func:`summary` ranks by its mean), because the video metrics cannot tell a run that
+  finds the mistake from one that flags whole mistake videos (chapter 09). The models still
+  learn from video labels only; the frame labels of the validation videos choose among a few
+  settings, as a user with a handful of annotated videos would.
+
+A finished run keeps its rows in ``<run>/validation.json`` and is not trained again (a record
+of fewer metrics is scored again). The tidy table (``task, variant, <settings>, seed, select,
+metric, value``) is saved as ``sweep.csv``; :func:`summary` aggregates seeds (mean, std, n).
 """
 
 from __future__ import annotations
@@ -33,6 +40,8 @@ from timid.io import atomic_write_json, atomic_write_text, read_json
 CHECKPOINTS = {"best": "best.ckpt", "last": "last.ckpt"}
 METRICS = {"val_bce": "video_bce", "val_auc": "video_roc_auc"}
 SUFFICIENCY = "val_sufficiency"
+F1 = "val_f1"
+RANK_BY = F1  # what chooses a point: the highest mean over seeds
 RECORD = "validation.json"
 
 
@@ -51,7 +60,7 @@ def validation_rows(run_dir: Path, items: list) -> list[dict[str, Any]]:
     from timid.data import LoadedVideo
     from timid.engine import load, score_items
     from timid.experiments.stability import evidence_sufficiency
-    from timid.metrics import video_metrics
+    from timid.metrics import evaluate_scores, video_metrics
 
     items = [LoadedVideo.of(item) for item in items]
     rows = []
@@ -60,9 +69,23 @@ def validation_rows(run_dir: Path, items: list) -> list[dict[str, Any]]:
         scores, _ = score_items(module, items)
         found = {metric: video_metrics(scores)[key] for metric, key in METRICS.items()}
         found[SUFFICIENCY] = evidence_sufficiency(module, items, [s.probabilities for s in scores])
+        found[F1] = evaluate_scores(scores)["F1"]
         rows += [{"select": select, "metric": metric, "value": float(value)}
                  for metric, value in found.items()]
     return rows
+
+
+def recorded_rows(run_dir: Path, setup: dict[str, Any]) -> list[dict[str, Any]] | None:
+    """The rows a finished run of ``setup`` stored, or ``None`` (none stored, or another setup)."""
+    record = run_dir / RECORD
+    if not record.is_file() or read_json(record).get("setup") != setup:
+        return None
+    return read_json(record)["rows"]
+
+
+def complete(rows: list[dict[str, Any]]) -> bool:
+    """Whether stored rows hold every metric (a record of older code may not)."""
+    return {*METRICS, SUFFICIENCY, F1} <= {row["metric"] for row in rows}
 
 
 def train_run(run_dir: Path, setup: dict[str, Any], data_root, options: dict[str, Any]) -> None:
@@ -104,9 +127,10 @@ def sweep(dataset: str, tasks: Iterable[str], grid: dict[str, Iterable[Any]],
         setup = {"dataset": dataset, "model": model, "variant": variant, "task": task,
                  "seed": seed, "point": point, "options": options, "profile": profile}
         runs.append((out / task / model / point_name(variant, point) / f"seed{seed}", setup))
-    found = {index: read_json(run_dir / RECORD)["rows"] for index, (run_dir, setup) in enumerate(runs)
-             if (run_dir / RECORD).is_file() and read_json(run_dir / RECORD).get("setup") == setup}
-    todo = [index for index in range(len(runs)) if index not in found]
+    stored = {index: rows for index, (run_dir, setup) in enumerate(runs)
+              if (rows := recorded_rows(run_dir, setup)) is not None}
+    found = {index: rows for index, rows in stored.items() if complete(rows)}
+    todo = [index for index in range(len(runs)) if index not in stored]
     validation = {}
 
     def record(index: int) -> None:
@@ -121,6 +145,9 @@ def sweep(dataset: str, tasks: Iterable[str], grid: dict[str, Iterable[Any]],
 
     with tqdm(total=len(runs), initial=len(found), desc="sweep", unit="run",
               disable=not progress) as bar:
+        for index in [index for index in stored if index not in found]:  # trained, scored again
+            record(index)
+            bar.update()
         calls = [(train_run, (*runs[index], data_root, options)) for index in todo]
         finished = in_processes(calls, jobs) if jobs > 1 and len(todo) > 1 else (
             (position, function(*args)) for position, (function, args) in enumerate(calls))
@@ -140,7 +167,8 @@ def sweep(dataset: str, tasks: Iterable[str], grid: dict[str, Iterable[Any]],
 
 def summary(table: pd.DataFrame, settings: list[str]) -> pd.DataFrame:
     """Mean, std and seed count of each metric per task, variant, point and selection,
-    one row per configuration, ranked within each task by mean ``val_bce``."""
+    one row per configuration, ranked within each task by mean :data:`RANK_BY` (highest
+    first; a table of older code without it: by mean ``val_bce``, lowest first)."""
     keys = ("task", "variant", *settings, "select", "metric")
     long = aggregate(table, keys)
     wide = long.pivot_table(index=list(keys[:-1]), columns="metric", values=["mean", "std"],
@@ -148,14 +176,25 @@ def summary(table: pd.DataFrame, settings: list[str]) -> pd.DataFrame:
     wide.columns = [f"{metric}_{stat}" for stat, metric in wide.columns]
     wide = wide.reset_index()
     wide["seeds"] = long.groupby(list(keys[:-1]), sort=False)["n"].min().values
-    ordered = [c for c in ("val_bce_mean", "val_bce_std", "val_auc_mean", "val_auc_std",
-                           f"{SUFFICIENCY}_mean", f"{SUFFICIENCY}_std") if c in wide.columns]
+    ordered = [f"{metric}_{stat}" for metric in (F1, *METRICS, SUFFICIENCY)
+               for stat in ("mean", "std") if f"{metric}_{stat}" in wide.columns]
     wide = wide[[*keys[:-1], *ordered, "seeds"]]
-    return wide.sort_values(["task", "val_bce_mean"]).reset_index(drop=True)
+    by, ascending = rank_column(wide)
+    return wide.sort_values(["task", by], ascending=[True, ascending]).reset_index(drop=True)
+
+
+def rank_column(summary_table: pd.DataFrame) -> tuple[str, bool]:
+    """The column a summary is ranked by and whether lower comes first."""
+    if f"{RANK_BY}_mean" in summary_table.columns:
+        return f"{RANK_BY}_mean", False
+    return "val_bce_mean", True
 
 
 def best_point(summary_table: pd.DataFrame, settings: list[str]) -> pd.DataFrame:
-    """Per task, the configuration of lowest mean ``val_bce``."""
-    return summary_table.loc[summary_table.groupby("task")["val_bce_mean"].idxmin(),
-                             ["task", "variant", *settings, "select", "val_bce_mean",
-                              "val_auc_mean"]].reset_index(drop=True)
+    """Per task, the configuration ranked first (:func:`rank_column`)."""
+    by, ascending = rank_column(summary_table)
+    grouped = summary_table.groupby("task")[by]
+    chosen = grouped.idxmin() if ascending else grouped.idxmax()
+    shown = [c for c in (by, "val_bce_mean", "val_auc_mean") if c in summary_table.columns]
+    return summary_table.loc[chosen, ["task", "variant", *settings, "select",
+                                      *dict.fromkeys(shown)]].reset_index(drop=True)
