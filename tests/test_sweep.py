@@ -39,7 +39,7 @@ def test_every_point_seed_and_selection_has_every_metric(swept):
     root, table = swept
     assert len(table) == 2 * 2 * 2 * 4  # lr values x seeds x (best, last) x metrics
     assert set(table["metric"]) == {"val_bce", "val_auc", "val_sufficiency", "val_f1"}
-    assert set(table["select"]) == {"best", "last"}
+    assert set(table["checkpoint"]) == {"best", "last"}
     saved = pd.read_csv(root / "sw" / "sweep.csv")
     assert saved["value"].tolist() == pytest.approx(table["value"].tolist())
     ranked = summary(table, ["lr"])
@@ -58,7 +58,7 @@ def test_validation_metrics_match_numpy(swept):
     top = np.array([module.score_video(item).max() for item in val])
     labels = np.array([item.label for item in val])
     bce = -np.mean(labels * np.log(top) + (1 - labels) * np.log(1 - top))
-    row = table[(table["lr"] == 1e-3) & (table["seed"] == 1) & (table["select"] == "last")]
+    row = table[(table["lr"] == 1e-3) & (table["seed"] == 1) & (table["checkpoint"] == "last")]
     assert row.set_index("metric")["value"]["val_bce"] == pytest.approx(bce, rel=1e-5)
     pairs = [(a, b) for a in top[labels == 1] for b in top[labels == 0]]
     auc = np.mean([1.0 if a > b else 0.5 if a == b else 0.0 for a, b in pairs])
@@ -124,11 +124,21 @@ def test_runs_trained_in_two_processes_give_the_same_table(swept, tmp_path):
     root, table = swept
     again = sweep("synth", ["mutex"], {"lr": [1e-3, 1e-2]}, [0, 1], out=tmp_path / "sw",
                   profile="tiny", data_root=root, progress=False, jobs=2, **OPTIONS)
-    assert again[["lr", "seed", "select", "metric"]].equals(table[["lr", "seed", "select", "metric"]])
+    keys = ["lr", "seed", "checkpoint", "metric"]
+    assert again[keys].equals(table[keys])
     assert again["value"].tolist() == pytest.approx(table["value"].tolist(), abs=1e-4)
     with pytest.raises(TimidError, match="jobs must be at least 1"):
         sweep("synth", ["mutex"], {"lr": [1e-3]}, [0], out=tmp_path / "bad", profile="tiny",
               data_root=root, progress=False, jobs=0, **OPTIONS)
+
+
+def test_a_grid_of_the_checkpoint_rule_keeps_it_apart_from_the_checkpoint_scored(swept, tmp_path):
+    root, _ = swept
+    table = sweep("synth", ["mutex"], {"select": ["auc", "last"]}, [0], out=tmp_path / "sw",
+                  profile="tiny", data_root=root, progress=False, **(OPTIONS | {"epochs": 1}))
+    assert set(zip(table["select"], table["checkpoint"])) == {
+        ("auc", "best"), ("auc", "last"), ("last", "best"), ("last", "last")}
+    assert len(summary(table, ["select"])) == 4
 
 
 def test_grid_parsing_and_bad_grids(tmp_path, capsys):

@@ -179,10 +179,15 @@ def main(argv=None) -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--data-root", default=None)
     parser.add_argument("--jobs", type=int, default=None)
+    parser.add_argument("--on", nargs="+", default=None, metavar="BACKBONE",
+                        help="the backbones to train on (default: the trace, then the profile's)")
+    parser.add_argument("--out", default=None, help="the table's file (default: book/tables/"
+                                                    "stability_<profile>.csv)")
     args = parser.parse_args(argv)
     runs = paths.data_root(args.data_root) / "runs" / "stability"
-    table = stability_table(args.profile, args.seeds, runs, args.data_root, args.jobs)
-    out = paths.REPO_ROOT / "book" / "tables" / f"stability_{args.profile}.csv"
+    table = stability_table(args.profile, args.seeds, runs, args.data_root, args.jobs,
+                            tuple(args.on) if args.on else None)
+    out = Path(args.out) if args.out else paths.REPO_ROOT / "book" / "tables" / f"stability_{args.profile}.csv"
     atomic_write_text(out, table.to_csv(index=False))
     print(table.to_string(index=False))
     print(summary(table).to_string(index=False))

@@ -19,8 +19,10 @@ runs at once in their own processes. Both kept checkpoints of a run (``best``, t
   settings, as a user with a handful of annotated videos would.
 
 A finished run keeps its rows in ``<run>/validation.json`` and is not trained again (a record
-of fewer metrics is scored again). The tidy table (``task, variant, <settings>, seed, select,
-metric, value``) is saved as ``sweep.csv``; :func:`summary` aggregates seeds (mean, std, n).
+of older code, with fewer metrics, is scored again). The tidy table (``task, variant,
+<settings>, seed, checkpoint, metric, value``; ``checkpoint`` is ``best`` or ``last``, apart
+from a ``select`` setting the grid may vary) is saved as ``sweep.csv``; :func:`summary`
+aggregates seeds (mean, std, n).
 """
 
 from __future__ import annotations
@@ -64,13 +66,13 @@ def validation_rows(run_dir: Path, items: list) -> list[dict[str, Any]]:
 
     items = [LoadedVideo.of(item) for item in items]
     rows = []
-    for select, name in CHECKPOINTS.items():
+    for checkpoint, name in CHECKPOINTS.items():
         module = load(run_dir / "checkpoints" / name)
         scores, _ = score_items(module, items)
         found = {metric: video_metrics(scores)[key] for metric, key in METRICS.items()}
         found[SUFFICIENCY] = evidence_sufficiency(module, items, [s.probabilities for s in scores])
         found[F1] = evaluate_scores(scores)["F1"]
-        rows += [{"select": select, "metric": metric, "value": float(value)}
+        rows += [{"checkpoint": checkpoint, "metric": metric, "value": float(value)}
                  for metric, value in found.items()]
     return rows
 
@@ -84,8 +86,10 @@ def recorded_rows(run_dir: Path, setup: dict[str, Any]) -> list[dict[str, Any]] 
 
 
 def complete(rows: list[dict[str, Any]]) -> bool:
-    """Whether stored rows hold every metric (a record of older code may not)."""
-    return {*METRICS, SUFFICIENCY, F1} <= {row["metric"] for row in rows}
+    """Whether stored rows hold every metric, each of a named checkpoint (a record of older
+    code may not)."""
+    return ({*METRICS, SUFFICIENCY, F1} <= {row["metric"] for row in rows}
+            and all("checkpoint" in row for row in rows))
 
 
 def train_run(run_dir: Path, setup: dict[str, Any], data_root, options: dict[str, Any]) -> None:
@@ -157,7 +161,7 @@ def sweep(dataset: str, tasks: Iterable[str], grid: dict[str, Iterable[Any]],
     rows = []
     for index, (_, setup) in enumerate(runs):
         rows += [{"task": setup["task"], "variant": setup["variant"], **setup["point"],
-                  "seed": setup["seed"], **{key: row[key] for key in ("select", "metric", "value")}}
+                  "seed": setup["seed"], **{key: row[key] for key in ("checkpoint", "metric", "value")}}
                  for row in found[index]]
     table = pd.DataFrame(rows)
     atomic_write_text(out / "sweep.csv", table.to_csv(index=False))
@@ -166,10 +170,10 @@ def sweep(dataset: str, tasks: Iterable[str], grid: dict[str, Iterable[Any]],
 
 
 def summary(table: pd.DataFrame, settings: list[str]) -> pd.DataFrame:
-    """Mean, std and seed count of each metric per task, variant, point and selection,
+    """Mean, std and seed count of each metric per task, variant, point and checkpoint,
     one row per configuration, ranked within each task by mean :data:`RANK_BY` (highest
     first; a table of older code without it: by mean ``val_bce``, lowest first)."""
-    keys = ("task", "variant", *settings, "select", "metric")
+    keys = ("task", "variant", *settings, "checkpoint", "metric")
     long = aggregate(table, keys)
     wide = long.pivot_table(index=list(keys[:-1]), columns="metric", values=["mean", "std"],
                             sort=False)
@@ -196,5 +200,5 @@ def best_point(summary_table: pd.DataFrame, settings: list[str]) -> pd.DataFrame
     grouped = summary_table.groupby("task")[by]
     chosen = grouped.idxmin() if ascending else grouped.idxmax()
     shown = [c for c in (by, "val_bce_mean", "val_auc_mean") if c in summary_table.columns]
-    return summary_table.loc[chosen, ["task", "variant", *settings, "select",
+    return summary_table.loc[chosen, ["task", "variant", *settings, "checkpoint",
                                       *dict.fromkeys(shown)]].reset_index(drop=True)
