@@ -64,6 +64,20 @@ def test_a_finished_cell_is_read_back_not_rerun(ran, monkeypatch):
         run_grid(cells, root / "runs", "tiny", root, OPTIONS | {"epochs": 3}, progress=False)
 
 
+def test_a_record_made_before_a_change_of_the_profile_is_refused_and_the_field_named(ran, monkeypatch):
+    """The profile's own settings, not only the options, are what a finished cell must match."""
+    import dataclasses
+
+    import timid.profiles as profiles
+
+    root, cells, _ = ran
+    tiny = profiles.PROFILES["tiny"]
+    changed = dataclasses.replace(tiny, train=dataclasses.replace(tiny.train, dropout=0.7))
+    monkeypatch.setitem(profiles.PROFILES, "tiny", changed)
+    with pytest.raises(TimidError, match=r"settings\.dropout: recorded 0\.2, now 0\.7"):
+        run_grid(cells[:1], root / "runs", "tiny", root, OPTIONS, progress=False)
+
+
 def test_a_cell_trained_before_by_timid_train_keeps_that_training_time(ran, tmp_path):
     from timid.engine import train
 

@@ -125,18 +125,18 @@ PROFILES: dict[str, Profile] = {
         # on the training split) against 0.64 and 0.72 for this backbone in the sweep below, so
         # the default keeps the global recipe until a model rung on the grid beats it (ch. 10).
         features=FeatureConfig(input_size=160),
-        # Chosen on validation only: `timid sweep --tasks mutex ordering --variants full
-        # --grid lr=5e-5,2e-4 dropout=0.2,0.5 --seeds 0 1 2` on the default dataset
-        # (book/tables/sweep_default.csv): lr 5e-5 (the release's), dropout 0.5 and the
-        # checkpoint of lowest validation loss have the lowest mean video BCE over both tasks
-        # (mutex 0.635 +- 0.043, within the spread of its best point; ordering 0.406 +- 0.213,
-        # its best), against 0.62 for the next point. That sweep kept checkpoints by the lowest
-        # loss (select="best"); the checkpoint is now the highest validation ROC-AUC (select="auc")
-        # because the lowest loss kept an untrained epoch 0 of one seed; the sweep was not rerun.
-        # The loss stays the paper's (sparsity_weight 0). Chapter 09 shows what its contrastive
-        # term does on perfect perception and what a sparsity prior changes there; neither
-        # change was swept on validation for these features, so neither is chosen.
-        train=TIMIDSettings(dropout=0.5),
+        # Chosen on validation only: `timid sweep --tasks mutex ordering --variants full --grid
+        # lr=5e-5,2e-4 dropout=0.2,0.5 sparsity_weight=0,1 select=auc --seeds 0 1 2` on the
+        # default dataset (book/tables/sweep_default.csv), ranked by the validation split's
+        # segment F1 (video ROC-AUC and BCE cannot tell a run that finds the mistake from one
+        # that flags whole mistake videos, chapter 09): lr 5e-5 and dropout 0.2 (the release's)
+        # have the best mean over both tasks, 30.6 (mutex 36.0 +- 7.5, its best; ordering
+        # 25.1 +- 15.7), against 27.6 and 27.5 for lr 2e-4 (ordering's best, 32.2 +- 9.0, at
+        # dropout 0.5) and 23.3 for the previous choice (lr 5e-5, dropout 0.5); every
+        # difference is within the seeds' spread. The sparsity prior (sparsity_weight 1),
+        # which localises most runs on perfect perception (chapter 09), loses on these
+        # features at every point (validation F1 1.5-16.8), so the loss stays the paper's.
+        train=TIMIDSettings(),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
         # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2
         # cores), wall s (CPU s): 70 episodes at 10 fps: generation 266 (456), 3.8 s an episode,

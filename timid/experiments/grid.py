@@ -20,6 +20,7 @@ so compare runs made with the same ``jobs``).
 from __future__ import annotations
 
 import itertools
+import json
 import multiprocessing
 import os
 import time
@@ -105,12 +106,44 @@ def load_cell(record: dict, data_root: str | os.PathLike | None = None) -> Loade
     return LoadedCell(module, tests, evaluate_tests(module, tests)[1])
 
 
+def trained_with(cell: Cell, profile: str, options: dict[str, Any]) -> dict[str, Any]:
+    """What a cell's training depends on beyond its name: the model's settings in ``profile``
+    and the feature config, each after ``options`` (in JSON types, as a record holds them)."""
+    import inspect
+
+    from timid.engine import model_settings, train
+    from timid.models import get_model
+    from timid.profiles import get_profile
+
+    named = set(inspect.signature(train).parameters) - {"epochs"}  # epochs is a setting too
+    settings = model_settings(get_model(cell.model), profile,
+                              {k: v for k, v in options.items() if k not in named})
+    features = replace(get_profile(profile).features,
+                       **{k: options[k] for k in ("backbone", "prompt_encoder") if options.get(k)})
+    return json.loads(json.dumps({"settings": asdict(settings), "features": asdict(features)}))
+
+
+def differences(record: dict[str, Any], setup: dict[str, Any]) -> list[str]:
+    """``name: recorded ..., now ...`` for every entry of ``setup`` (and field of a section of
+    it) that ``record`` holds otherwise or not at all."""
+    found = []
+    for key, wanted in setup.items():
+        held = record.get(key)
+        if isinstance(wanted, dict) and isinstance(held, dict) and key != "cell":
+            found += [f"{key}.{name}: recorded {held.get(name)!r}, now {wanted.get(name)!r}"
+                      for name in sorted(set(wanted) | set(held)) if held.get(name) != wanted.get(name)]
+        elif held != wanted:
+            found.append(f"{key}: recorded {held!r}, now {wanted!r}")
+    return found
+
+
 def run_cell(cell: Cell, runs: str | os.PathLike, profile: str,
              data_root: str | os.PathLike | None = None,
              options: dict[str, Any] | None = None) -> dict:
     """The record of one cell: read back when finished, else trained, tested and saved.
 
-    ``options`` go to training as they are (``backbone``, ``epochs``, ...) and are
+    ``options`` go to training as they are (``backbone``, ``epochs``, ...); they and the
+    settings the cell trains with (:func:`trained_with`: a profile's later change too) are
     part of what a finished record must match. A cell with a :func:`twin_cell` is tested
     with the weights of its twin (run first when it is not finished); its record names the
     twin (``trained_as``) and gives the twin's training time.
@@ -118,13 +151,14 @@ def run_cell(cell: Cell, runs: str | os.PathLike, profile: str,
     options = dict(options or {})
     run_dir = cell.run_dir(runs)
     record_file = run_dir / RECORD
-    setup = {"cell": asdict(cell), "profile": profile, "options": options}
+    setup = {"cell": asdict(cell), "profile": profile, "options": options,
+             **trained_with(cell, profile, options)}
     if record_file.exists():
         record = read_json(record_file)
-        if {k: record.get(k) for k in setup} != setup:
-            raise TimidError(f"{record_file}: made with other settings "
-                             f"({ {k: record.get(k) for k in setup} }, not {setup}); "
-                             "remove the folder to rerun it")
+        differ = differences(record, setup)
+        if differ:
+            raise TimidError(f"{record_file}: made with other settings ({'; '.join(differ[:3])}"
+                             f"{'; ...' if len(differ) > 3 else ''}); remove the folder to rerun it")
         return record | {"checkpoint": str(run_dir / record["checkpoint"])}
     twin = twin_cell(cell, data_root)
     if twin is not None:
