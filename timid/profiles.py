@@ -120,10 +120,10 @@ PROFILES: dict[str, Profile] = {
         # timid.experiments.pooling) finds EfficientNet-Lite0's stride-16 map on a 5 x 5 grid
         # (backbone efficientnet_lite0_grid) the best candidate by its weakest perception probe
         # and the global head average (this backbone) behind on "both at once"; but TIMID on the
-        # grid's 2800 dimensions overfits: on validation (mutex, 2 seeds) its lowest video BCE is
-        # 0.68-0.75 and best video ROC-AUC 0.66-0.76 (0.68 and 0.58-0.69 with a PCA to 32 fitted
-        # on the training split) against 0.64 and 0.72 for this backbone in the sweep below, so
-        # the default keeps the global recipe until a model rung on the grid beats it (ch. 10).
+        # grid's 2800 dimensions overfits: with the recipe below (3 seeds, validation segment
+        # F1, book/tables/sweep_grid_default.csv) mutex 20.3 +- 20.0 and ordering 19.3 +- 12.1
+        # against 36.0 +- 7.5 and 25.1 +- 15.7 on this backbone (book/tables/sweep_default.csv),
+        # so the default keeps the global features until a model rung on the grid beats them.
         features=FeatureConfig(input_size=160),
         # Chosen on validation only: `timid sweep --tasks mutex ordering --variants full --grid
         # lr=5e-5,2e-4 dropout=0.2,0.5 sparsity_weight=0,1 select=auc --seeds 0 1 2` on the
