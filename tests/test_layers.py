@@ -27,9 +27,11 @@ LAYERS: list[tuple[str, ...]] = [
     ("timid.specs",),  # the LTLf language and the task catalogue
     ("timid.tasksets", "timid.checks"),
     ("timid.features",),
-    ("timid.metrics", "timid.release", "timid.predict"),
+    ("timid.metrics", "timid.release"),
     ("timid.data",),  # video items and their loaders
+    ("timid.predict",),  # a video file's prediction
     ("timid.models",),
+    ("timid.twins",),  # runs that learn the same thing
     ("timid.profiles",),  # composes each stage's settings
     # the simulation still reads its dataset and arm settings from the profiles; they are to
     # move into sim/ with a regeneration of the committed recipes (their keys hash sim's code)

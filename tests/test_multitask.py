@@ -202,7 +202,7 @@ def module_root(run):
 
 
 def test_which_task_key_has_a_one_task_twin(root, tmp_path):
-    from timid.engine import training_twin
+    from timid.twins import training_twin
 
     assert training_twin("synth", "all-but-ordering", root) == "mutex"
     assert training_twin("synth", "all-but-mutex", root) == "ordering"

@@ -43,16 +43,16 @@ from timid.data import (
 from timid.devices import check_accelerator
 from timid.domains import TEST_DOMAINS
 from timid.errors import TimidError
-from timid.features.segments import SEGMENT_LENGTH
 from timid.io import atomic_write_json, read_json
 from timid.locks import exclusive, run_lock
 from timid.manifest import DOMAINS as MANIFEST_DOMAINS
 from timid.metrics import VideoScores, evaluate_scores, segments_to_frames
 from timid.models import get_model, get_spec
 from timid.models.base import CHECKPOINT_KEY, MistakeModel
-from timid.predict import DEFAULT_THRESHOLD, Prediction, mistake_intervals, video_fps
+from timid.predict import DEFAULT_THRESHOLD, Prediction, mistake_intervals, video_fps, video_item
 from timid.profiles import get_profile
 from timid.quiet import quiet_lightning
+from timid.twins import take_weights
 
 TEST_SCORES = "test_scores.json"  # beside metrics.json: every test video's segment scores
 
@@ -136,7 +136,7 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
 
     ``trained_as``: the kept checkpoint of a finished run that learnt what this one would
     (the same model, settings, seed, training and validation videos, e.g. the one-task twin
-    of a leave-one-task-out run on a dataset of two tasks, :func:`training_twin`): its
+    of a leave-one-task-out run on a dataset of two tasks, :func:`timid.twins.training_twin`): its
     weights are taken, with no training, after checking that both models are built alike.
 
     One process at a time trains into a run folder (:func:`timid.locks.run_lock`); another
@@ -203,7 +203,7 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
         } | module.trainer_arguments()))
         seconds = 0.0
         if trained_as is not None:
-            take_weights(module, Path(trained_as))
+            take_weights(module, load(trained_as, model=module.name), Path(trained_as))
         if trained_as is not None or cls.variant_learning_type(variant) == "zero_shot":
             trainer.strategy.connect(module)
             trainer.save_checkpoint(last, weights_only=False)
@@ -223,39 +223,6 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
         "checkpoint": str(best.relative_to(run_dir)), "model": model, "variant": variant, "task": task,
         "dataset": dataset, "seed": seed, "test": metrics, "train_seconds": seconds})
     return TrainResult(out_dir, final, metrics, train_seconds=seconds)
-
-
-def take_weights(module: MistakeModel, checkpoint: Path) -> None:
-    """Load into ``module`` the weights of ``checkpoint``, a run that learnt what ``module``
-    would: the same model and network, and the same standardisation statistics (so the same
-    training videos); the prompts of the tasks ``module`` is tested on are its own."""
-    import torch
-
-    other = load(checkpoint, model=module.name)
-    mine, theirs = module.state_dict(), other.state_dict()
-    prompts = {"task_prompts", "prompts"}
-    differ = sorted(k for k in set(mine) | set(theirs) if k not in prompts and (
-        k not in mine or k not in theirs or mine[k].shape != theirs[k].shape))
-    if getattr(module, "config", None) != getattr(other, "config", None) or differ:
-        raise TimidError(f"{checkpoint}: another network ({differ[0] if differ else 'its config'} "
-                         "differs); it did not learn what this run would")
-    stats = [k for k in mine if k.startswith("feature_")]
-    if any(not torch.equal(mine[k], theirs[k]) for k in stats):
-        raise TimidError(f"{checkpoint}: standardised with other statistics, so trained on other "
-                         "videos; it did not learn what this run would")
-    module.load_state_dict({k: v for k, v in theirs.items() if k not in prompts} |
-                           {k: v for k, v in mine.items() if k in prompts})
-
-
-def training_twin(dataset: str, task: str, data_root: str | os.PathLike | None = None) -> str | None:
-    """The one-task key that trains as the task key ``task`` does, or ``None``: a
-    leave-one-task-out run whose other tasks are one learns that task alone, with its videos
-    and prompts (``all-but-mutex`` on a dataset of mutex and ordering: ``ordering``), the same
-    weights up to float rounding (its prompt pair is gathered per video, not shared)."""
-    if tasksets.held_out_task(task) is None:
-        return None
-    selection = tasksets.resolve(task, None, lambda: dataset_tasks(dataset, data_root))
-    return selection.train[0] if len(selection.train) == 1 else None
 
 
 def store_validation_alarm(best: Path, validation: list) -> None:
@@ -411,32 +378,16 @@ def predict(video: str | os.PathLike, ckpt: str | os.PathLike, task: str | None 
     seconds at ``fps``, else the video's own (checked) rate, else the checkpoint's. ``task``:
     the checkpoint's own by default (:func:`scoring_task`).
 
-    A features model: the video is cut into the same segments and embedded by the
-    backbone its checkpoint names (:func:`timid.features.backbones.backbone_from_metadata`).
-    A frames model reads the file itself. Every frame takes its segment's probability.
+    The video becomes an item as the model reads it (:func:`timid.predict.video_item`);
+    every frame takes its segment's probability.
     """
-    from timid.features import backbones
-    from timid.videoio import iter_frames, open_video
-
     video = Path(video)
     module = load(ckpt, task=task)
     task = scoring_task(module, ckpt, task)
     meta = module.feature_meta
     fps = video_fps(video, meta.get("fps", 16), fps)  # an implausible rate stops before the work
-    length = int(meta.get("segment_length", SEGMENT_LENGTH))
-    if module.inputs == "features":
-        if not meta.get("backbone"):
-            raise TimidError(f"{ckpt}: the checkpoint does not name its feature backbone")
-        backbone = backbones.backbone_from_metadata(meta)
-        reader = backbone.segment_reader(video)
-        features = backbone.extract_video_from(reader)
-        n_frames = reader.n_frames
-    else:
-        capture = open_video(video)
-        n_frames = sum(1 for _ in iter_frames(capture))
-        capture.release()
-        features = None
-    item = LoadedVideo(video.stem, -1, features, None, video, "", length, task)
+    item, n_frames = video_item(module, video, task, ckpt)
+    length = item.segment_length
     probabilities = module.score_video(item)
     frames = segments_to_frames(probabilities, n_frames, length)
     return Prediction(video, task, fps, frames, threshold,

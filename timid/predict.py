@@ -13,6 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from timid.data import LoadedVideo
+from timid.errors import TimidError
+from timid.features.segments import SEGMENT_LENGTH
 from timid.io import atomic_write_text
 
 DEFAULT_THRESHOLD = 0.5
@@ -69,3 +72,30 @@ def write_prediction_csv(prediction: Prediction, out_dir: str | os.PathLike) -> 
     path = Path(out_dir) / f"{prediction.video.stem}.probabilities.csv"
     atomic_write_text(path, "frame,time_s,probability\n" + "\n".join(rows) + "\n")
     return path
+
+
+def video_item(module, video: Path, task: str, ckpt: str | os.PathLike) -> tuple[LoadedVideo, int]:
+    """A video file as the item ``module`` (loaded from ``ckpt``) scores, and its frame count.
+
+    A features model: the video is cut into the same segments and embedded by the backbone
+    its checkpoint names (:func:`timid.features.backbones.backbone_from_metadata`). A frames
+    model reads the file itself.
+    """
+    from timid.features import backbones
+    from timid.videoio import iter_frames, open_video
+
+    meta = module.feature_meta
+    length = int(meta.get("segment_length", SEGMENT_LENGTH))
+    if module.inputs == "features":
+        if not meta.get("backbone"):
+            raise TimidError(f"{ckpt}: the checkpoint does not name its feature backbone")
+        backbone = backbones.backbone_from_metadata(meta)
+        reader = backbone.segment_reader(video)
+        features = backbone.extract_video_from(reader)
+        n_frames = reader.n_frames
+    else:
+        capture = open_video(video)
+        n_frames = sum(1 for _ in iter_frames(capture))
+        capture.release()
+        features = None
+    return LoadedVideo(video.stem, -1, features, None, video, "", length, task), n_frames

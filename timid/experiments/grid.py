@@ -73,9 +73,9 @@ def train_cell(cell: Cell, run_dir: Path, profile: str, data_root, options: dict
 
 
 def twin_cell(cell: Cell, data_root: str | os.PathLike | None = None) -> Cell | None:
-    """The one-task cell that trains as ``cell`` does (:func:`timid.engine.training_twin`),
+    """The one-task cell that trains as ``cell`` does (:func:`timid.twins.training_twin`),
     or ``None``: such a cell takes its twin's weights instead of training them again."""
-    from timid.engine import training_twin
+    from timid.twins import training_twin
 
     task = training_twin(cell.dataset, cell.task, data_root)
     return None if task is None else replace(cell, task=task)
