@@ -105,7 +105,7 @@ def test_training_picks_one_crop_of_the_video(tmp_path):
 
 
 def test_features_are_read_once_while_they_fit_and_stay_as_read(tmp_path, monkeypatch):
-    import timid.data as data_module
+    import timid.data.loaders as data_module
 
     make_feature_tree(tmp_path, crops=2)
     items = manifest_videos("synth", "mutex", "train", BACKBONE, tmp_path)[:3]

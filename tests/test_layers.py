@@ -28,7 +28,10 @@ LAYERS: list[tuple[str, ...]] = [
     ("timid.tasksets", "timid.checks"),
     ("timid.features",),
     ("timid.metrics", "timid.release"),
-    ("timid.data",),  # video items and their loaders
+    ("timid.data.items",),  # what a model scores
+    ("timid.data.sources",),  # where items come from, split for training
+    ("timid.data.loaders",),  # their batches as Lightning data
+    ("timid.data",),  # the package's names, gathered
     ("timid.predict",),  # a video file's prediction
     ("timid.models",),
     ("timid.twins",),  # runs that learn the same thing

@@ -4,6 +4,7 @@ shows them beside the defaults on the same cells."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -52,7 +53,10 @@ def test_timid_release_trains_with_the_authors_recipe_and_a_60_epoch_cosine():
     release, full = build(TIMIDModule, "release"), build(TIMIDModule, "full")
     recipe = release.recipe
     assert (recipe.lr, recipe.batch_size, recipe.schedule_period, recipe.epochs) == (5e-5, 12, 60, 50)
-    assert release.config.dropout == 0.2 and full.config.dropout == 0.5  # the default profile's
+    assert release.config.dropout == 0.2 == full.config.dropout  # the default profile's too
+    heavier = dataclasses.replace(get_profile("default").train, dropout=0.5)
+    assert TIMIDModule.from_data(data("mutex", 1), heavier, "release").config.dropout == 0.2
+    assert TIMIDModule.from_data(data("mutex", 1), heavier, "full").config.dropout == 0.5
     assert release.loader_arguments()["batch_size"] == 12
     np.testing.assert_allclose(learning_rates(release, 50), cosine(5e-5, 60, 50), rtol=1e-6)
     np.testing.assert_allclose(learning_rates(full, 50), cosine(full.recipe.lr, 50, 50), rtol=1e-6)

@@ -144,25 +144,24 @@ class MistakeModel(L.LightningModule):
         A features model: its crops' :meth:`crop_scores` averaged, then :meth:`calibrate`
         (``options`` go to :meth:`crop_scores`, e.g. TIMID's ``causal``).
         """
-        from timid.data import item_task
 
         self.eval()
         features, lengths = self.video_crops(item, self.feature_dim)
-        return self.calibrate(self.fused_scores(features, lengths, item_task(item),
+        return self.calibrate(self.fused_scores(features, lengths, item.task,
                                                 **options)).cpu().numpy()
 
     def score_causal(self, item) -> np.ndarray:
         """Each segment's probability from the segments up to it (what a live monitor can
         know): here :meth:`score_video` of every prefix, keeping its newest segment
         (``T`` runs); a model with a causal mode computes it in one."""
-        from timid.data import LoadedVideo, item_task
+        from timid.data import LoadedVideo
 
         if self.inputs != "features":
             raise TimidError(f"model {self.name!r} reads frames: no causal scores from features")
         features = np.asarray(item.load_features(), dtype=np.float32)
         return np.array([self.score_video(LoadedVideo(item.key, item.label,
                                                       features[..., :t + 1, :],
-                                                      task=item_task(item)))[-1]
+                                                      task=item.task))[-1]
                          for t in range(features.shape[-2])])
 
     def causal_stream(self, task: str = ""):
