@@ -149,7 +149,7 @@ PROFILES: dict[str, Profile] = {
         arm=ArmConfig(episodes=60, fps=8, test_fraction=0.3),
         # PEL4VAD's source lists every crop file of every video as a sample: UCF-Crime's 1610
         # training videos x 10 crops = 16,100 samples, 126 batches of 128 an epoch. Here an epoch
-        # is one pass over the videos (one random crop each, data.py), as for every model; our
+        # is one pass over the videos (one random crop each, timid.data.loaders), as for every model; our
         # 132 training videos a task (one crop each): batches of 16 keep several steps an epoch,
         # 9 (one batch of 128 would give 1; the source's 126 would take batches of about one
         # video). The release variant has TIMID's authors' batches of 12 (11 steps).
