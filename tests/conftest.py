@@ -44,14 +44,14 @@ def checkpoint(request, tmp_path_factory) -> Path:
     """The best checkpoint of TIMID trained one epoch (tiny profile) on a synthetic mutex
     feature tree of feature size ``CHECKPOINT_DIM`` (the test module's, 16 when it has none)."""
     from test_data import make_feature_tree
-    from test_engine import TRAIN
+    from test_engine import TINY
 
-    from timid.engine import train
+    from timid.engine import Run, train
 
     root = tmp_path_factory.mktemp("checkpoint")
     make_feature_tree(root, dim=getattr(request.module, "CHECKPOINT_DIM", 16), text_dim=8)
-    return train("synth", "mutex", out=root / "run", data_root=root, epochs=1,
-                 **TRAIN).best_checkpoint
+    return train(Run("synth", "mutex", **TINY, settings={"epochs": 1}), out=root / "run",
+                 data_root=root, progress=False).best_checkpoint
 
 
 # Property tests: no per-example deadline (two cores shared by many jobs make timings meaningless).

@@ -18,13 +18,13 @@ from test_data import BACKBONE, ENCODER, make_feature_tree
 from timid import paths
 from timid.cli import main
 from timid.data import feature_statistics, manifest_videos
-from timid.engine import evaluate, load, predict, train
+from timid.engine import Run, evaluate, load, predict, train
 from timid.errors import TimidError
 from timid.manifest import load_manifest
 from timid.models.lstm_ae.torch_model import reconstruction_error
 from timid.models.qwen_vl.tiny import save_tiny_qwen
 
-TRAIN = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER, progress=False)
+TINY = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER)  # Run fields
 SPLITS = {"train": 12, "val": 4, "test": 6}
 
 
@@ -37,14 +37,14 @@ def tree(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def lstm_ae(tree):
-    return train("synth", "mutex", model="lstm_ae", out=tree / "runs" / "lstm_ae",
-                 data_root=tree, epochs=15, **TRAIN)
+    return train(Run("synth", "mutex", model="lstm_ae", **TINY, settings={"epochs": 15}),
+                 out=tree / "runs" / "lstm_ae", data_root=tree, progress=False)
 
 
 @pytest.fixture(scope="module")
 def pel4vad(tree):
-    return train("synth", "mutex", model="pel4vad", out=tree / "runs" / "pel4vad",
-                 data_root=tree, epochs=30, **TRAIN)
+    return train(Run("synth", "mutex", model="pel4vad", **TINY, settings={"epochs": 30}),
+                 out=tree / "runs" / "pel4vad", data_root=tree, progress=False)
 
 
 def test_lstm_ae_learns_from_normal_training_videos_only(tree, lstm_ae):
@@ -96,8 +96,8 @@ def test_pel4vad_checkpoint_keeps_prompts_and_scores_smoothed(tree, pel4vad):
 
 
 def test_same_seed_same_metrics(tree, pel4vad, tmp_path):
-    again = train("synth", "mutex", model="pel4vad", out=tmp_path / "again", data_root=tree,
-                  epochs=30, **TRAIN)
+    again = train(Run("synth", "mutex", model="pel4vad", **TINY, settings={"epochs": 30}),
+                  out=tmp_path / "again", data_root=tree, progress=False)
     for name, value in pel4vad.metrics["sim"].items():
         if name != "inference_seconds":
             assert again.metrics["sim"][name] == pytest.approx(value, nan_ok=True), name
@@ -144,8 +144,9 @@ def qwen_tree(tmp_path_factory):
 
 
 def qwen(root, weights, variant, out):
-    return train("synth", "mutex", model="qwen2_5_vl", variant=variant, out=out, data_root=root,
-                 weights=str(weights), frames_per_segment=2, frame_size=56, **TRAIN)
+    settings = {"weights": str(weights), "frames_per_segment": 2, "frame_size": 56}
+    return train(Run("synth", "mutex", model="qwen2_5_vl", variant=variant, **TINY, settings=settings),
+                 out=out, data_root=root, progress=False)
 
 
 def test_qwen_zero_shot_tiny_random_config_end_to_end(qwen_tree, tmp_path):
@@ -178,8 +179,8 @@ def test_qwen_finetuned_tiny_random_config_trains_only_lora(qwen_tree, tmp_path)
 def test_qwen_without_weights_says_so(qwen_tree, tmp_path):
     root, _ = qwen_tree
     with pytest.raises(TimidError, match="not in the Hugging Face cache"):
-        train("synth", "mutex", model="qwen2_5_vl", out=tmp_path / "none", data_root=root,
-              weights="nobody/no-such-model-here", **TRAIN)
+        train(Run("synth", "mutex", model="qwen2_5_vl", **TINY, settings={"weights": "nobody/no-such-model-here"}),
+              out=tmp_path / "none", data_root=root, progress=False)
 
 
 def test_the_7b_qwen_rows_are_not_measured_without_its_weights():

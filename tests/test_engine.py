@@ -13,14 +13,15 @@ from test_data import BACKBONE, ENCODER, make_feature_tree
 from timid import paths
 from timid.cli import main
 from timid.data import load_training_data
-from timid.engine import evaluate, load, train
+from timid.engine import Run, evaluate, load, train
 from timid.errors import TimidError
 
-TRAIN = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER, progress=False)
+TINY = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER)  # Run fields
 
 
-def run(tmp_path, name, **kwargs):
-    return train("synth", "mutex", out=tmp_path / name, data_root=tmp_path, **(TRAIN | kwargs))
+def run(tmp_path, name, **settings):
+    return train(Run("synth", "mutex", **TINY, settings=settings), out=tmp_path / name,
+                 data_root=tmp_path, progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -62,8 +63,8 @@ def test_best_checkpoint_is_the_highest_validation_auc_ties_to_the_lower_bce(tra
 
 def test_select_best_keeps_the_lowest_validation_bce(trained, tmp_path):
     root, _ = trained
-    result = train("synth", "mutex", out=tmp_path / "bce", data_root=root, epochs=3, select="best",
-                   **TRAIN)
+    result = train(Run("synth", "mutex", **TINY, settings={"epochs": 3, "select": "best"}),
+                   out=tmp_path / "bce", data_root=root, progress=False)
     log = validation_log(result)
     best_epoch = int(log.loc[log["val/bce"].idxmin(), "epoch"])
     assert torch.load(result.best_checkpoint, weights_only=False)["epoch"] == best_epoch
@@ -84,7 +85,8 @@ def test_checkpoint_carries_what_prediction_needs(trained):
 
 def test_same_seed_same_metrics(trained, tmp_path):
     root, result = trained
-    again = train("synth", "mutex", out=tmp_path / "again", data_root=root, epochs=3, **TRAIN)
+    again = train(Run("synth", "mutex", **TINY, settings={"epochs": 3}), out=tmp_path / "again",
+                  data_root=root, progress=False)
     for domain, metrics in result.metrics.items():
         for name, value in metrics.items():
             if name != "inference_seconds":
@@ -95,14 +97,15 @@ def test_a_run_records_its_checkpoint_relative_to_its_folder_and_survives_a_move
                                                                                  monkeypatch):
     root, result = trained
     monkeypatch.chdir(tmp_path)
-    again = train("synth", "mutex", out="relative/run", data_root=root, epochs=3, **TRAIN)
+    again = train(Run("synth", "mutex", **TINY, settings={"epochs": 3}), out="relative/run",
+                  data_root=root, progress=False)
     assert again.out_dir == tmp_path / "relative" / "run"
     assert again.best_checkpoint.is_absolute() and again.best_checkpoint.is_file()
     recorded = json.loads((tmp_path / "relative" / "run" / "metrics.json").read_text())["checkpoint"]
     assert recorded == str(again.best_checkpoint.relative_to(again.out_dir))  # no machine path
     (tmp_path / "relative").rename(tmp_path / "moved")
-    read_back = train("synth", "mutex", out="moved/run", data_root=root, epochs=3, resume=True,
-                      **TRAIN)
+    read_back = train(Run("synth", "mutex", **TINY, settings={"epochs": 3}), out="moved/run",
+                      data_root=root, existing="resume", progress=False)
     assert read_back.already_finished and read_back.best_checkpoint == tmp_path / "moved" / "run" / recorded
     assert read_back.best_checkpoint.is_file()
 
@@ -118,12 +121,15 @@ def test_existing_run_needs_resume_and_a_finished_run_is_not_retrained(trained, 
     """Killed runs continue (tests/test_resume.py); a finished one is left as it is."""
     root, result = trained
     with pytest.raises(TimidError, match="pass --resume"):
-        train("synth", "mutex", out=result.out_dir, data_root=root, epochs=3, **TRAIN)
-    first = train("synth", "mutex", out=tmp_path / "r", data_root=root, epochs=2, **TRAIN)
+        train(Run("synth", "mutex", **TINY, settings={"epochs": 3}), out=result.out_dir,
+              data_root=root, progress=False)
+    first = train(Run("synth", "mutex", **TINY, settings={"epochs": 2}), out=tmp_path / "r",
+                  data_root=root, progress=False)
     last = first.out_dir / "checkpoints" / "last.ckpt"
     assert torch.load(last, weights_only=False)["epoch"] == 1
     before = last.read_bytes()
-    resumed = train("synth", "mutex", out=tmp_path / "r", data_root=root, epochs=4, resume=True, **TRAIN)
+    resumed = train(Run("synth", "mutex", **TINY, settings={"epochs": 4}), out=tmp_path / "r",
+                    data_root=root, existing="resume", progress=False)
     assert resumed.already_finished and resumed.metrics == first.metrics
     assert last.read_bytes() == before
 
@@ -179,17 +185,19 @@ def test_empty_test_split(trained, tmp_path):
 
 def test_unknown_task_and_variant(tmp_path):
     with pytest.raises(TimidError, match="unknown task 'bridge'"):
-        train("synth", "bridge", out=tmp_path / "x", data_root=tmp_path, **TRAIN)
+        train(Run("synth", "bridge", **TINY), out=tmp_path / "x", data_root=tmp_path,
+              progress=False)
     make_feature_tree(tmp_path)
     with pytest.raises(TimidError, match="unknown variant 'both' of model 'timid'"):
-        train("synth", "mutex", out=tmp_path / "y", data_root=tmp_path, variant="both", **TRAIN)
+        train(Run("synth", "mutex", variant="both", **TINY), out=tmp_path / "y",
+              data_root=tmp_path, progress=False)
 
 
 @pytest.mark.parametrize("variant", ["semantic_only", "temporal_only", "release"])
 def test_ablation_variants_train(trained, tmp_path, variant):
     root, _ = trained
-    result = train("synth", "mutex", out=tmp_path / variant, data_root=root, epochs=1,
-                   variant=variant, **TRAIN)
+    result = train(Run("synth", "mutex", variant=variant, **TINY, settings={"epochs": 1}),
+                   out=tmp_path / variant, data_root=root, progress=False)
     assert load(result.best_checkpoint).hparams.variant == variant
 
 
@@ -222,8 +230,8 @@ def test_training_and_evaluating_on_the_release(tmp_path):
     from test_data import make_release_tree
 
     make_release_tree(tmp_path)
-    result = train("release:mutex", "mutex", out=tmp_path / "rel", data_root=tmp_path, epochs=1,
-                   **TRAIN)
+    result = train(Run("release:mutex", "mutex", **TINY, settings={"epochs": 1}),
+                   out=tmp_path / "rel", data_root=tmp_path, progress=False)
     assert result.metrics["sim"]["videos"] == 4
     module = load(result.best_checkpoint)
     assert module.config.feature_dim == 1024 and module.config.text_dim == 512
@@ -243,3 +251,20 @@ def test_checkpoint_standardises_features_with_training_statistics(trained):
     standardised = (features - module.feature_mean) / module.feature_std
     expected = module.model(standardised, lengths, module.prompts).logits
     torch.testing.assert_close(module(features, lengths).logits, expected)
+
+
+def test_a_run_is_one_value_split_from_flat_options_and_existing_is_checked(tmp_path):
+    run = Run.from_options("synth", "mutex", {"backbone": BACKBONE, "epochs": 2, "lr": 0.1},
+                           seed=4, profile="tiny")
+    assert (run.backbone, run.prompt_encoder, run.settings) == (BACKBONE, None, {"epochs": 2, "lr": 0.1})
+    assert run.folder(tmp_path) == tmp_path / "synth" / "mutex" / "timid" / "full" / "seed4"
+    with pytest.raises(TimidError, match="unknown variant 'both'"):
+        Run("synth", "mutex", variant="both").folder(tmp_path)
+    with pytest.raises(TimidError, match=r"unknown existing='overwrite' \(choose from: refuse, resume, replace\)"):
+        train(run, out=tmp_path / "x", data_root=tmp_path, existing="overwrite")
+
+
+def test_the_cli_takes_resume_or_force_not_both(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "--task", "mutex", "--resume", "--force", "--out", str(tmp_path)])
+    assert "not allowed with argument --resume" in capsys.readouterr().err

@@ -83,8 +83,8 @@ def test_a_cell_trained_before_by_timid_train_keeps_that_training_time(ran, tmp_
 
     root, cells, _ = ran
     cell = cells[0]
-    trained = train(cell.dataset, cell.task, out=cell.run_dir(tmp_path), data_root=root,
-                    profile="tiny", seed=cell.seed, progress=False, **OPTIONS)
+    trained = train(cell.as_run("tiny", OPTIONS), out=cell.run_dir(tmp_path), data_root=root,
+                    progress=False)
     assert trained.train_seconds > 0
     record = run_records([cell], tmp_path, "tiny", root, OPTIONS, progress=False)[0]
     assert record["train_seconds"] == trained.train_seconds  # the fit's, not the read-back's
@@ -212,10 +212,10 @@ def test_one_layout_names_a_runs_folder_for_the_engine_and_the_grid(monkeypatch,
     from pathlib import Path
 
     from timid import paths
-    from timid.engine import default_out_dir
+    from timid.engine import Run
 
     expected = Path("r") / "release_mutex" / "mutex" / "timid" / "full" / "seed2"
     assert paths.run_dir("r", "release:mutex", "mutex", "timid", "full", 2) == expected
     assert Cell("release:mutex", "timid", "full", "mutex", 2).run_dir("r") == expected
     monkeypatch.setenv("TIMID_RUNS", str(tmp_path))
-    assert default_out_dir("release:mutex", "mutex", "timid", "full", 2) == tmp_path / expected.relative_to("r")
+    assert Run("release:mutex", "mutex", seed=2).folder() == tmp_path / expected.relative_to("r")

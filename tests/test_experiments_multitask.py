@@ -9,7 +9,7 @@ from test_data import BACKBONE, ENCODER, make_feature_tree
 
 from timid import paths
 from timid.data import LoadedVideo
-from timid.engine import load, train
+from timid.engine import Run, load, train
 from timid.experiments import multitask as mt
 from timid.experiments.grid import records_table
 from timid.experiments.stats import aggregate
@@ -158,8 +158,9 @@ def traced(tmp_path_factory):
         atomic_write_json(paths.trace_path("synth", episode.id, root),
                           {"n_frames": episode.n_frames,
                            "propositions": frames_with(episode.n_frames, **spans)})
-    model = train("synth", "all", out=root / "all", data_root=root, epochs=1, profile="tiny",
-                  backbone=BACKBONE, prompt_encoder=ENCODER, progress=False)
+    model = train(Run("synth", "all", profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER,
+                      settings={"epochs": 1}),
+                  out=root / "all", data_root=root, progress=False)
     return root, load(model.best_checkpoint)
 
 

@@ -11,10 +11,11 @@ import pandas as pd
 import pytest
 import torch
 from test_data import BACKBONE, ENCODER, make_feature_tree
-from test_engine import TRAIN
+from test_engine import TINY
 
 from timid.cli import main
-from timid.engine import default_out_dir, load, train
+from timid.devices import Hardware
+from timid.engine import Run, load, train
 from timid.errors import TimidError
 from timid.models import MODELS, get_model, register
 from timid.models.base import MistakeModel
@@ -104,8 +105,8 @@ def test_registry_names_and_unknown_model():
 
 
 def test_one_class_model_sees_only_normal_training_videos(probes, tree, tmp_path):
-    result = train("synth", "mutex", model="probe_one_class", out=tmp_path / "oc",
-                   data_root=tree, **TRAIN)
+    result = train(Run("synth", "mutex", model="probe_one_class", **TINY), out=tmp_path / "oc",
+                   data_root=tree, progress=False)
     assert MeanProbe.seen_labels and set(MeanProbe.seen_labels) == {0}
     assert len(MeanProbe.seen_labels) == 4  # 4 of the 8 training videos are normal, one epoch
     assert isinstance(load(result.best_checkpoint), MeanProbe)
@@ -113,8 +114,8 @@ def test_one_class_model_sees_only_normal_training_videos(probes, tree, tmp_path
 
 
 def test_zero_shot_model_skips_fit_and_is_saved_and_tested(probes, tree, tmp_path):
-    result = train("synth", "mutex", model="probe_zero_shot", out=tmp_path / "zs",
-                   data_root=tree, **TRAIN)
+    result = train(Run("synth", "mutex", model="probe_zero_shot", **TINY), out=tmp_path / "zs",
+                   data_root=tree, progress=False)
     assert result.best_checkpoint == tmp_path / "zs" / "checkpoints" / "last.ckpt"
     assert load(result.best_checkpoint, model="probe_zero_shot").task == "mutex"
     assert set(result.metrics) == {"sim", "shifted"}
@@ -122,16 +123,17 @@ def test_zero_shot_model_skips_fit_and_is_saved_and_tested(probes, tree, tmp_pat
 
 def test_runs_go_under_dataset_task_model_variant_seed(tree, tmp_path, monkeypatch):
     monkeypatch.setenv("TIMID_RUNS", str(tmp_path / "runs"))
-    result = train("synth", "mutex", data_root=tree, epochs=1, seed=3, variant="release", **TRAIN)
+    result = train(Run("synth", "mutex", seed=3, variant="release", **TINY, settings={"epochs": 1}),
+                   data_root=tree, progress=False)
     assert result.out_dir == tmp_path / "runs" / "synth" / "mutex" / "timid" / "release" / "seed3"
-    assert result.out_dir == default_out_dir("synth", "mutex", "timid", "release", 3)
+    assert result.out_dir == Run("synth", "mutex", variant="release", seed=3).folder()
     saved = json.loads((result.out_dir / "metrics.json").read_text())
     assert (saved["model"], saved["variant"], saved["seed"]) == ("timid", "release", 3)
 
 
 def test_checkpoint_of_another_model_or_task_is_named(tree, tmp_path):
-    ckpt = train("synth", "mutex", out=tmp_path / "t", data_root=tree, epochs=1,
-                 **TRAIN).best_checkpoint
+    ckpt = train(Run("synth", "mutex", **TINY, settings={"epochs": 1}), out=tmp_path / "t",
+                 data_root=tree, progress=False).best_checkpoint
     with pytest.raises(TimidError, match="a checkpoint of model 'timid', not 'lstm_ae'"):
         load(ckpt, model="lstm_ae")
     with pytest.raises(TimidError, match="trained for task 'mutex', not 'ordering'"):
@@ -140,11 +142,13 @@ def test_checkpoint_of_another_model_or_task_is_named(tree, tmp_path):
 
 def test_unknown_setting_and_gpu_without_gpu_are_one_line_errors(tree, tmp_path, capsys):
     with pytest.raises(TimidError, match="model 'timid' has no setting 'momentum'"):
-        train("synth", "mutex", out=tmp_path / "m", data_root=tree, momentum=0.9, **TRAIN)
+        train(Run("synth", "mutex", **TINY, settings={"momentum": 0.9}), out=tmp_path / "m",
+              data_root=tree, progress=False)
     if torch.cuda.is_available():
         pytest.skip("this machine has a GPU")
     with pytest.raises(TimidError, match="--accelerator gpu: no GPU is available"):
-        train("synth", "mutex", out=tmp_path / "g", data_root=tree, accelerator="gpu", **TRAIN)
+        train(Run("synth", "mutex", **TINY), out=tmp_path / "g", data_root=tree,
+              hardware=Hardware("gpu"), progress=False)
     code = main(["train", "--dataset", "synth", "--task", "mutex", "--profile", "tiny",
                  "--data-root", str(tree), "--accelerator", "gpu", "--out", str(tmp_path / "c")])
     err = capsys.readouterr().err.strip().splitlines()
@@ -161,7 +165,8 @@ def test_validation_fuses_crops_as_test_does(tmp_path):
     """``val/bce`` is the MIL BCE of the sigmoid of the crops' mean logit, as test scores them
     (and as the authors' test fuses crops: ``torch.mean(logits, 0)``, then the sigmoid)."""
     make_feature_tree(tmp_path, dim=16, text_dim=8, crops=3)
-    result = train("synth", "mutex", out=tmp_path / "crops", data_root=tmp_path, epochs=1, **TRAIN)
+    result = train(Run("synth", "mutex", **TINY, settings={"epochs": 1}), out=tmp_path / "crops",
+                   data_root=tmp_path, progress=False)
     logged = pd.read_csv(result.out_dir / "logs" / "version_0" / "metrics.csv")["val/bce"].dropna()
     module = load(result.out_dir / "checkpoints" / "last.ckpt")
     from timid.data import load_training_data

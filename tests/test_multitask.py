@@ -13,10 +13,10 @@ from test_data import BACKBONE, ENCODER, make_feature_tree
 from timid import paths, tasksets
 from timid.cli import main
 from timid.data import LoadedVideo, load_training_data
-from timid.engine import evaluate, load, scoring_task, train
+from timid.engine import Run, evaluate, load, scoring_task, train
 from timid.errors import TimidError
 
-TRAIN = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER, progress=False)
+TINY = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER)  # Run fields
 TASKS = ("mutex", "ordering")
 
 
@@ -88,7 +88,8 @@ def test_one_task_data_is_as_before(root):
 # -- the model ------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def all_run(root):
-    return train("synth", "all", out=root / "all", data_root=root, epochs=2, **TRAIN)
+    return train(Run("synth", "all", **TINY, settings={"epochs": 2}), out=root / "all",
+                 data_root=root, progress=False)
 
 
 def test_each_video_is_read_with_its_own_tasks_prompts(root, all_run):
@@ -131,8 +132,8 @@ def test_evaluate_reads_the_tasks_from_the_checkpoint(root, all_run):
 
 
 def test_held_out_task_is_tested_alone_with_its_prompts(root):
-    result = train("synth", "all-but-ordering", out=root / "loo", data_root=root, epochs=1,
-                   **TRAIN)
+    result = train(Run("synth", "all-but-ordering", **TINY, settings={"epochs": 1}),
+                   out=root / "loo", data_root=root, progress=False)
     assert set(result.metrics) == {"sim/ordering", "shifted/ordering"}
     module = load(result.best_checkpoint)
     assert module.task == "all-but-ordering"
@@ -147,12 +148,14 @@ def test_the_task_scored_is_the_checkpoints_own_and_a_model_of_several_asks_whic
     with pytest.raises(TimidError, match=r"several tasks \(mutex, ordering\); say which with --task"):
         scoring_task(several, all_run.best_checkpoint)
     assert scoring_task(several, all_run.best_checkpoint, "ordering") == "ordering"
-    one = train("synth", "mutex", out=root / "one-task", data_root=root, epochs=1, **TRAIN)
+    one = train(Run("synth", "mutex", **TINY, settings={"epochs": 1}), out=root / "one-task",
+                data_root=root, progress=False)
     assert scoring_task(load(one.best_checkpoint), one.best_checkpoint) == "mutex"
 
 
 def test_a_checkpoint_of_one_task_refuses_another(root):
-    result = train("synth", "mutex", out=root / "one", data_root=root, epochs=1, **TRAIN)
+    result = train(Run("synth", "mutex", **TINY, settings={"epochs": 1}), out=root / "one",
+                   data_root=root, progress=False)
     assert not hasattr(load(result.best_checkpoint), "task_prompts")
     assert "prompt_tasks" not in load(result.best_checkpoint).hparams
     with pytest.raises(TimidError, match="trained for task 'mutex', not 'ordering'"):
@@ -161,7 +164,8 @@ def test_a_checkpoint_of_one_task_refuses_another(root):
 
 def test_a_model_of_one_task_at_a_time_refuses_several(root, tmp_path):
     with pytest.raises(TimidError, match="lstm_ae.*learns one task at a time"):
-        train("synth", "all", model="lstm_ae", out=tmp_path / "ae", data_root=root, **TRAIN)
+        train(Run("synth", "all", model="lstm_ae", **TINY), out=tmp_path / "ae", data_root=root,
+              progress=False)
 
 
 def test_cli_trains_leave_one_task_out_into_its_key(root, capsys):
@@ -185,8 +189,9 @@ def test_cli_trains_leave_one_task_out_into_its_key(root, capsys):
 @pytest.fixture(scope="module")
 def twins(root):
     """``all-but-ordering`` trained for real, and its twin ``mutex``, with the same seed."""
-    runs = {key: train("synth", key, out=root / f"twin-{key}", data_root=root, epochs=2, seed=3,
-                       **TRAIN) for key in ("all-but-ordering", "mutex", "ordering")}
+    runs = {key: train(Run("synth", key, seed=3, **TINY, settings={"epochs": 2}),
+                       out=root / f"twin-{key}", data_root=root, progress=False)
+            for key in ("all-but-ordering", "mutex", "ordering")}
     return runs
 
 
@@ -223,8 +228,9 @@ def test_leaving_one_of_two_tasks_out_learns_what_the_other_task_alone_learns(tw
 
 
 def test_a_run_with_its_twins_weights_tests_as_the_run_trained_for_real(root, twins):
-    taken = train("synth", "all-but-ordering", out=root / "taken", data_root=root, epochs=2, seed=3,
-                  trained_as=twins["mutex"].best_checkpoint, **TRAIN)
+    taken = train(Run("synth", "all-but-ordering", seed=3, **TINY, settings={"epochs": 2}),
+                  out=root / "taken", data_root=root, trained_as=twins["mutex"].best_checkpoint,
+                  progress=False)
     trained = twins["all-but-ordering"].metrics
     assert set(taken.metrics) == set(trained) == {"sim/ordering", "shifted/ordering"}
     for domain, metrics in trained.items():
@@ -239,11 +245,13 @@ def test_a_run_with_its_twins_weights_tests_as_the_run_trained_for_real(root, tw
 
 def test_the_weights_of_a_run_on_other_videos_are_refused(root, twins, tmp_path):
     with pytest.raises(TimidError, match="other statistics, so trained on other videos"):
-        train("synth", "all-but-ordering", out=tmp_path / "wrong", data_root=root, epochs=2,
-              seed=3, trained_as=twins["ordering"].best_checkpoint, **TRAIN)
+        train(Run("synth", "all-but-ordering", seed=3, **TINY, settings={"epochs": 2}),
+              out=tmp_path / "wrong", data_root=root, trained_as=twins["ordering"].best_checkpoint,
+              progress=False)
     with pytest.raises(TimidError, match="another network"):
-        train("synth", "all-but-ordering", out=tmp_path / "other", data_root=root, epochs=2,
-              seed=3, trained_as=twins["mutex"].best_checkpoint, hidden_dim=64, **TRAIN)
+        train(Run("synth", "all-but-ordering", seed=3, **TINY, settings={"epochs": 2, "hidden_dim": 64}),
+              out=tmp_path / "other", data_root=root, trained_as=twins["mutex"].best_checkpoint,
+              progress=False)
     assert not (tmp_path / "wrong" / "metrics.json").exists()
 
 

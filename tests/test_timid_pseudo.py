@@ -9,12 +9,12 @@ import torch
 from test_data import BACKBONE, ENCODER, make_feature_tree
 
 from timid.data import VideoDataModule, load_training_data
-from timid.engine import load, train, training_items
+from timid.engine import Run, load, train, training_items
 from timid.models import get_model
 from timid.models.timid_pseudo.synthesis import overlap, pseudo_mistake, pseudo_mistakes, reorder
 from timid.profiles import get_profile
 
-TRAIN = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER, progress=False)
+TINY = dict(profile="tiny", backbone=BACKBONE, prompt_encoder=ENCODER)  # Run fields
 
 
 def steps(values, pad=0):
@@ -103,8 +103,8 @@ def test_training_steps_see_each_normal_video_and_its_pseudo_mistake(root):
 
 
 def test_normal_only_training_keeps_the_last_epoch_without_validation(root):
-    result = train("synth", "all", model="timid_pseudo", out=root / "run", data_root=root,
-                   epochs=2, **TRAIN)
+    result = train(Run("synth", "all", model="timid_pseudo", **TINY, settings={"epochs": 2}),
+                   out=root / "run", data_root=root, progress=False)
     log = pd.read_csv(result.out_dir / "logs" / "version_0" / "metrics.csv")
     assert "val/bce" not in log and sorted(log["epoch"].dropna().unique()) == [0, 1]
     module = load(result.best_checkpoint)

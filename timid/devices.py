@@ -1,6 +1,10 @@
-"""The accelerators a Lightning Trainer is offered here, and the check that this machine has one."""
+"""The accelerators a Lightning Trainer is offered here, the check that this machine has one,
+and the hardware one training runs on (:class:`Hardware`)."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
 
 from timid.errors import TimidError
 
@@ -19,3 +23,25 @@ def check_accelerator(accelerator: str) -> str:
             raise TimidError("--accelerator gpu: no GPU is available here (torch sees no CUDA "
                              "device); use --accelerator cpu or auto")
     return accelerator
+
+
+@dataclass(frozen=True)
+class Hardware:
+    """Where a training runs, as Lightning's Trainer takes it: ``accelerator`` (one of
+    :data:`ACCELERATORS`), ``devices`` (processes on a CPU, or GPUs; more than one runs DDP)
+    and ``strategy``."""
+
+    accelerator: str = "cpu"
+    devices: int = 1
+    strategy: str = "auto"
+
+    def checked(self) -> Hardware:
+        """Itself, once :func:`check_accelerator` has found this machine has the accelerator."""
+        check_accelerator(self.accelerator)
+        return self
+
+    def trainer_arguments(self) -> dict[str, Any]:
+        return {"accelerator": self.accelerator, "devices": self.devices, "strategy": self.strategy}
+
+
+CPU = Hardware()  # one CPU process, the default

@@ -40,7 +40,7 @@ from timid.data import (
     manifest_tests,
     release_training_data,
 )
-from timid.devices import check_accelerator
+from timid.devices import CPU, Hardware
 from timid.domains import TEST_DOMAINS
 from timid.errors import TimidError
 from timid.io import atomic_write_json, read_json
@@ -64,11 +64,6 @@ class TrainResult:
     metrics: dict[str, dict[str, float]] = field(default_factory=dict)
     already_finished: bool = False  # ``resume`` found the run finished and did nothing
     train_seconds: float | None = None  # the fit's wall time (a resumed fit: since the resume)
-
-
-def default_out_dir(dataset: str, task: str, model: str, variant: str, seed: int) -> Path:
-    """The run's folder under ``$TIMID_RUNS`` (:func:`timid.paths.run_dir`)."""
-    return paths.run_dir(paths.runs_dir(), dataset, task, model, variant, seed)
 
 
 def model_settings(cls: type[MistakeModel], profile: str, overrides: dict[str, Any]):
@@ -108,30 +103,70 @@ def checkpoint_callbacks(module: MistakeModel, out_dir: Path) -> tuple[ModelChec
     return best, ExactResume(out_dir / "checkpoints" / "last.ckpt")
 
 
-def train(dataset: str, task: str, *, model: str = "timid", variant: str | None = None,
-          profile: str = "default", out: str | os.PathLike | None = None,
-          accelerator: str = "cpu", devices: int = 1, strategy: str = "auto",
-          resume: bool = False, force: bool = False, data_root: str | os.PathLike | None = None,
-          backbone: str | None = None, prompt_encoder: str | None = None,
-          epochs: int | None = None, seed: int = 0, progress: bool = True, test: bool = True,
-          trained_as: str | os.PathLike | None = None, wait: bool = False,
-          **overrides: Any) -> TrainResult:
+FEATURE_OPTIONS = ("backbone", "prompt_encoder")  # the options of a Run that are not settings
+EXISTING = ("refuse", "resume", "replace")  # what train does with a run already in its folder
+
+
+@dataclass(frozen=True)
+class Run:
+    """One training as a value: a model (``variant`` ``None``: its first) trained with ``seed`` on
+    one task key of a dataset, read through the features of ``backbone`` and ``prompt_encoder``
+    (``None``: the profile's ``features``), with the model's section of ``profile`` as its
+    settings and ``settings`` replacing some of their fields (``epochs`` is one)."""
+
+    dataset: str
+    task: str
+    model: str = "timid"
+    variant: str | None = None
+    seed: int = 0
+    profile: str = "default"
+    backbone: str | None = None
+    prompt_encoder: str | None = None
+    settings: dict[str, Any] = field(default_factory=dict, hash=False)
+
+    @classmethod
+    def from_options(cls, dataset: str, task: str, options: dict[str, Any], **fields: Any) -> Run:
+        """A run from flat options, as the CLI and the experiments hold them: ``backbone`` and
+        ``prompt_encoder`` name its features, every other entry is a setting."""
+        features = {k: options[k] for k in FEATURE_OPTIONS if k in options}
+        return cls(dataset, task, **fields, **features,
+                   settings={k: v for k, v in options.items() if k not in FEATURE_OPTIONS})
+
+    def resolved(self) -> Run:
+        """The same run with its variant named, after checking the model has it."""
+        spec = get_spec(self.model)
+        variant = self.variant or spec.variants[0]
+        if variant not in spec.variants:
+            raise TimidError(f"unknown variant {variant!r} of model {self.model!r} "
+                             f"(choose from: {', '.join(spec.variants)})")
+        return replace(self, variant=variant)
+
+    def folder(self, runs: str | os.PathLike | None = None) -> Path:
+        """Its run folder under ``runs`` (default ``$TIMID_RUNS``): :func:`timid.paths.run_dir`."""
+        run = self.resolved()
+        return paths.run_dir(paths.runs_dir() if runs is None else runs, run.dataset, run.task,
+                             run.model, run.variant, run.seed)
+
+
+def train(run: Run, *, out: str | os.PathLike | None = None,
+          data_root: str | os.PathLike | None = None, hardware: Hardware = CPU,
+          existing: str = "refuse", wait: bool = False, progress: bool = True, test: bool = True,
+          trained_as: str | os.PathLike | None = None) -> TrainResult:
     """Train a registered model on one task, keep its validation checkpoint and test it.
 
-    ``task`` is a task key (:mod:`timid.tasksets`): one task, ``all`` (one model for every
+    ``run.task`` is a task key (:mod:`timid.tasksets`): one task, ``all`` (one model for every
     task, each video with its own prompts), or a held-out task (``all-but-ordering``:
     trained on the others, tested on it only); several tasks need a model that declares
-    :attr:`~timid.models.base.MistakeModel.multi_task`.
-    Settings come from the model's section of the profile (``epochs`` and
-    ``overrides`` replace its fields); features from the profile's ``features``
-    section unless ``backbone``/``prompt_encoder`` are given. With ``resume`` the
-    run continues exactly from ``<out>/checkpoints/last.ckpt`` (written every fifth
-    epoch with the random states, :mod:`timid.checkpointing`), starts when there is
-    none, and does nothing for a finished run (``metrics.json`` there: its result is
-    returned with ``already_finished``). ``force`` trains again in a new folder that
-    replaces ``<out>`` only once it has finished. Without either an existing run is
-    an error, never overwritten. Returns the kept checkpoint and its test metrics per
-    domain (empty on DDP ranks other than 0, which do not evaluate, and with
+    :attr:`~timid.models.base.MistakeModel.multi_task`. The run goes to ``out`` (default
+    :meth:`Run.folder`).
+
+    ``existing`` says what to do with a run already in that folder: ``refuse`` (an error,
+    never overwritten), ``resume`` (continue exactly from ``<out>/checkpoints/last.ckpt``,
+    written every fifth epoch with the random states, :mod:`timid.checkpointing`; start when
+    there is none; a finished run, ``metrics.json`` there, is returned with
+    ``already_finished`` and nothing done) or ``replace`` (train again in a new folder that
+    replaces ``<out>`` only once it has finished). Returns the kept checkpoint and its test
+    metrics per domain (empty on DDP ranks other than 0, which do not evaluate, and with
     ``test=False``, which never reads the test split).
 
     ``trained_as``: the kept checkpoint of a finished run that learnt what this one would
@@ -142,60 +177,54 @@ def train(dataset: str, task: str, *, model: str = "timid", variant: str | None 
     One process at a time trains into a run folder (:func:`timid.locks.run_lock`); another
     is :class:`timid.locks.Busy`, or with ``wait`` waits for it.
     """
+    if existing not in EXISTING:
+        raise TimidError(f"unknown existing={existing!r} (choose from: {', '.join(EXISTING)})")
     # an unknown task, or one the dataset does not hold: TimidError naming the choices
-    selection = tasksets.resolve(task, None, lambda: dataset_tasks(dataset, data_root))
-    spec = get_spec(model)
-    variant = variant or spec.variants[0]
-    if variant not in spec.variants:
-        raise TimidError(f"unknown variant {variant!r} of model {model!r} "
-                         f"(choose from: {', '.join(spec.variants)})")
-    accelerator = check_accelerator(accelerator)
-    cls = get_model(model)
+    selection = tasksets.resolve(run.task, None, lambda: dataset_tasks(run.dataset, data_root))
+    run = run.resolved()
+    hardware = hardware.checked()
+    cls = get_model(run.model)
     if selection.single is None and not cls.multi_task:
-        raise TimidError(f"model {model!r} learns one task at a time (it takes no per-video "
-                         f"prompts): train it with one --task, not {task!r}")
-    settings = model_settings(cls, profile, {"epochs": epochs} | overrides)
-    features = get_profile(profile).features
-    out_dir = (Path(out) if out else default_out_dir(dataset, task, model, variant, seed)).absolute()
+        raise TimidError(f"model {run.model!r} learns one task at a time (it takes no per-video "
+                         f"prompts): train it with one --task, not {run.task!r}")
+    settings = model_settings(cls, run.profile, run.settings)
+    features = get_profile(run.profile).features
+    out_dir = (Path(out) if out else run.folder()).absolute()
     with exclusive(run_lock(out_dir), f"run folder {out_dir}", wait):
         last, finished = out_dir / "checkpoints" / "last.ckpt", out_dir / "metrics.json"
-        if resume and force:
-            raise TimidError("--resume continues a run and --force replaces it: pass one of them")
-        if force and devices > 1:
+        if existing == "replace" and hardware.devices > 1:
             raise TimidError("--force trains in a new folder per process: not with --devices > 1; "
                              "remove the old run or choose another --out")
-        if resume and finished.is_file():
+        if existing == "resume" and finished.is_file():
             found = read_json(finished)  # its checkpoint relative to the run folder (or absolute)
             return TrainResult(out_dir, out_dir / found["checkpoint"], found["test"],
                                already_finished=True, train_seconds=found.get("train_seconds"))
-        if (last.exists() or finished.exists()) and not (resume or force):
+        if (last.exists() or finished.exists()) and existing == "refuse":
             raise TimidError(f"{out_dir}: a run is already there; pass --resume to continue it, "
                              "--force to train it again, or choose another --out")
-        with replacing(out_dir) if force else nullcontext(out_dir) as run_dir:
-            data = load_training_data(dataset, task, backbone or features.backbone,
-                                      prompt_encoder or features.prompt_encoder, data_root, seed)
-            return _fit(cls, settings, variant, dataset, task, model, run_dir, out_dir, data,
-                        seed=seed, accelerator=accelerator, devices=devices, strategy=strategy,
+        with replacing(out_dir) if existing == "replace" else nullcontext(out_dir) as run_dir:
+            data = load_training_data(run.dataset, run.task, run.backbone or features.backbone,
+                                      run.prompt_encoder or features.prompt_encoder, data_root,
+                                      run.seed)
+            return _fit(cls, settings, run, run_dir, out_dir, data, hardware=hardware,
                         progress=progress, test=test, trained_as=trained_as)
 
 
-def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_dir: Path,
-         out_dir: Path, data: TrainingData, *, seed: int, accelerator: str, devices: int,
-         strategy: str, progress: bool, test: bool,
+def _fit(cls, settings, run: Run, run_dir: Path, out_dir: Path, data: TrainingData, *,
+         hardware: Hardware, progress: bool, test: bool,
          trained_as: str | os.PathLike | None = None) -> TrainResult:
     """Fit in ``run_dir`` (``out_dir`` itself, or its replacement being built) and test."""
     last = run_dir / "checkpoints" / "last.ckpt"
     check_splits(data, features=cls.inputs == "features", test=test)
-    L.seed_everything(seed, workers=True, verbose=False)
-    learn = training_items(cls, variant, data)
-    module = cls.from_data(learn, settings, variant)
+    L.seed_everything(run.seed, workers=True, verbose=False)
+    learn = training_items(cls, run.variant, data)
+    module = cls.from_data(learn, settings, run.variant)
     checkpoints, exact = checkpoint_callbacks(module, run_dir)
     loader = module.loader_arguments()
     datamodule = VideoDataModule(learn, loader["batch_size"],
                                  loader.get("max_seqlen"), inputs=cls.inputs)
     with quiet_lightning(not progress):
-        trainer = L.Trainer(**({
-            "accelerator": accelerator, "devices": devices, "strategy": strategy,
+        trainer = L.Trainer(**(hardware.trainer_arguments() | {
             "deterministic": True, "logger": CSVLogger(run_dir, name="logs"),
             "callbacks": [checkpoints, exact], "plugins": [AtomicCheckpointIO()],
             "enable_progress_bar": progress,
@@ -204,7 +233,7 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
         seconds = 0.0
         if trained_as is not None:
             take_weights(module, load(trained_as, model=module.name), Path(trained_as))
-        if trained_as is not None or cls.variant_learning_type(variant) == "zero_shot":
+        if trained_as is not None or cls.variant_learning_type(run.variant) == "zero_shot":
             trainer.strategy.connect(module)
             trainer.save_checkpoint(last, weights_only=False)
         else:
@@ -220,8 +249,8 @@ def _fit(cls, settings, variant: str, dataset: str, task: str, model: str, run_d
     metrics, scored = evaluate_tests(load(best), data.tests)
     save_test_scores(run_dir / TEST_SCORES, scored)
     atomic_write_json(run_dir / "metrics.json", {  # the checkpoint relative to the run folder
-        "checkpoint": str(best.relative_to(run_dir)), "model": model, "variant": variant, "task": task,
-        "dataset": dataset, "seed": seed, "test": metrics, "train_seconds": seconds})
+        "checkpoint": str(best.relative_to(run_dir)), "model": run.model, "variant": run.variant,
+        "task": run.task, "dataset": run.dataset, "seed": run.seed, "test": metrics, "train_seconds": seconds})
     return TrainResult(out_dir, final, metrics, train_seconds=seconds)
 
 

@@ -44,10 +44,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="run folder (default: runs/<dataset>/<task>/<model>/<variant>/seed<k>)")
     add_device_arguments(parser)
-    parser.add_argument("--resume", action="store_true",
-                        help="continue exactly from last.ckpt (a finished run: nothing to do)")
-    parser.add_argument("--force", action="store_true",
-                        help="train again; the old run stays as it is until the new one finishes")
+    existing = parser.add_mutually_exclusive_group()
+    existing.add_argument("--resume", action="store_true",
+                          help="continue exactly from last.ckpt (a finished run: nothing to do)")
+    existing.add_argument("--force", action="store_true",
+                          help="train again; the old run stays as it is until the new one finishes")
     add_data_root_argument(parser)
     parser.add_argument("--backbone", default=None, help="feature backbone (default: profile's)")
     parser.add_argument("--prompt-encoder", default=None,
@@ -63,7 +64,8 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from timid import tasksets
     from timid.data import dataset_tasks
-    from timid.engine import train
+    from timid.devices import Hardware
+    from timid.engine import Run, train
     from timid.io import check_writable_dir
 
     # a run's own key (all-but-ordering) names the same selection as --task all --hold-out ordering;
@@ -72,12 +74,11 @@ def run(args) -> int:
     task = tasksets.resolve(args.task, args.hold_out, lambda: dataset_tasks(dataset, args.data_root)).key
     if args.out:
         check_writable_dir(args.out)  # before the work, not after
-    result = train(dataset, task, model=args.model,
-                   variant=args.variant, profile=args.profile, out=args.out,
-                   accelerator=args.accelerator, devices=args.devices, strategy=args.strategy,
-                   resume=args.resume, force=args.force, data_root=args.data_root, backbone=args.backbone,
-                   prompt_encoder=args.prompt_encoder, epochs=args.epochs, seed=args.seed,
-                   weights=args.weights, wait=args.wait)
+    run = Run(dataset, task, args.model, args.variant, args.seed, args.profile, args.backbone,
+              args.prompt_encoder, settings={"epochs": args.epochs, "weights": args.weights})
+    existing = "resume" if args.resume else "replace" if args.force else "refuse"
+    result = train(run, out=args.out, data_root=args.data_root, existing=existing, wait=args.wait,
+                   hardware=Hardware(args.accelerator, args.devices, args.strategy))
     if result.already_finished:
         print(f"{result.out_dir}: the run has already finished; nothing to do "
               "(--force trains it again)")

@@ -53,6 +53,14 @@ class Cell:
     def run_dir(self, runs: str | os.PathLike) -> Path:
         return paths.run_dir(runs, self.dataset, self.task, self.model, self.variant, self.seed)
 
+    def as_run(self, profile: str, options: dict[str, Any]):
+        """The :class:`timid.engine.Run` it is, with the grid's ``options`` (features and
+        settings: :meth:`~timid.engine.Run.from_options`)."""
+        from timid.engine import Run
+
+        return Run.from_options(self.dataset, self.task, options, model=self.model,
+                                variant=self.variant, seed=self.seed, profile=profile)
+
 
 def grid(datasets: Iterable[str], models: Iterable[tuple[str, str]], tasks: Iterable[str],
          seeds: Iterable[int]) -> list[Cell]:
@@ -67,9 +75,8 @@ def train_cell(cell: Cell, run_dir: Path, profile: str, data_root, options: dict
     training), or read back a run trained there before; its :class:`timid.engine.TrainResult`."""
     from timid.engine import train
 
-    return train(cell.dataset, cell.task, model=cell.model, variant=cell.variant,
-                 profile=profile, out=run_dir, data_root=data_root, seed=cell.seed,
-                 resume=True, progress=False, trained_as=trained_as, **options)
+    return train(cell.as_run(profile, options), out=run_dir, data_root=data_root,
+                 existing="resume", progress=False, trained_as=trained_as)
 
 
 def twin_cell(cell: Cell, data_root: str | os.PathLike | None = None) -> Cell | None:
@@ -109,17 +116,14 @@ def load_cell(record: dict, data_root: str | os.PathLike | None = None) -> Loade
 def trained_with(cell: Cell, profile: str, options: dict[str, Any]) -> dict[str, Any]:
     """What a cell's training depends on beyond its name: the model's settings in ``profile``
     and the feature config, each after ``options`` (in JSON types, as a record holds them)."""
-    import inspect
-
-    from timid.engine import model_settings, train
+    from timid.engine import model_settings
     from timid.models import get_model
     from timid.profiles import get_profile
 
-    named = set(inspect.signature(train).parameters) - {"epochs"}  # epochs is a setting too
-    settings = model_settings(get_model(cell.model), profile,
-                              {k: v for k, v in options.items() if k not in named})
+    run = cell.as_run(profile, options)
+    settings = model_settings(get_model(cell.model), profile, run.settings)
     features = replace(get_profile(profile).features,
-                       **{k: options[k] for k in ("backbone", "prompt_encoder") if options.get(k)})
+                       **{k: getattr(run, k) for k in ("backbone", "prompt_encoder") if getattr(run, k)})
     return json.loads(json.dumps({"settings": asdict(settings), "features": asdict(features)}))
 
 

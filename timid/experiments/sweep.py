@@ -94,11 +94,12 @@ def complete(rows: list[dict[str, Any]]) -> bool:
 
 def train_run(run_dir: Path, setup: dict[str, Any], data_root, options: dict[str, Any]) -> None:
     """Train one run of the sweep (validation only, resumable)."""
-    from timid.engine import train
+    from timid.engine import Run, train
 
-    train(setup["dataset"], setup["task"], model=setup["model"], variant=setup["variant"],
-          profile=setup["profile"], out=run_dir, data_root=data_root, seed=setup["seed"],
-          progress=False, resume=True, test=False, **(options | setup["point"]))
+    run = Run.from_options(setup["dataset"], setup["task"], options | setup["point"],
+                           model=setup["model"], variant=setup["variant"], seed=setup["seed"],
+                           profile=setup["profile"])
+    train(run, out=run_dir, data_root=data_root, existing="resume", progress=False, test=False)
 
 
 def sweep(dataset: str, tasks: Iterable[str], grid: dict[str, Iterable[Any]],

@@ -16,7 +16,7 @@ instead of the engine knowing it:
   ``features``/``lengths``/``labels`` batches) or ``"frames"`` (the loaders give the
   video items themselves, which carry ``video_path``);
 * :meth:`settings`: its section of a :class:`timid.profiles.Profile` (a dataclass
-  whose fields the CLI and ``engine.train(**overrides)`` may replace);
+  whose fields the CLI and ``engine.Run.settings`` may replace);
 * :meth:`from_data`: build it for a :class:`timid.data.TrainingData` (dimensions,
   prompts, training statistics) and its settings;
 * :meth:`trainer_arguments`, :meth:`loader_arguments`, :meth:`checkpoint_monitor`:
