@@ -168,9 +168,9 @@ def test_generate_redoes_only_the_episodes_with_bad_files(tmp_path, capsys, monk
                             ep.id for ep in load_manifest("unit", root).episodes
                             if not paths.trace_path("unit", ep.id, root).exists())
                         or load_manifest("unit", root))
-    monkeypatch.setattr("timid.sim.generate.recipe_key", lambda config, seed: "r")
+    monkeypatch.setattr("timid.sim.generate.generation_key", lambda config, seed: "r")
     manifest = checksummed_dataset(tmp_path, episodes=3, n_frames=40)
-    manifest.config = {"recipe": "r"}
+    manifest.config = {"generation_key": "r"}
     save_manifest(manifest, tmp_path)
     np.save(paths.labels_path("unit", "ep001", tmp_path), np.full(40, 7, np.uint8))
     profile = type("P", (), {"name": "unit", "dataset": None})()

@@ -1,4 +1,4 @@
-"""The feature sweep's candidates: the registered recipes among them compute the same vectors."""
+"""The feature sweep's candidates: the registered poolings among them compute the same vectors."""
 
 from __future__ import annotations
 

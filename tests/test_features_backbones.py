@@ -111,7 +111,7 @@ def test_grid_backbone_is_the_stride_16_map_pooled_to_5_by_5_cells_and_averaged_
     from torch.nn.functional import adaptive_avg_pool2d
 
     grid = get_backbone("efficientnet_lite0_grid", **TINY)
-    assert grid.dim == 112 * 25 and grid.metadata()["recipe"] == "block10-grid5-frame-mean"
+    assert grid.dim == 112 * 25 and grid.metadata()["pooling"] == "block10-grid5-frame-mean"
     maps = {}
     network = lite0.model.network
     hook = network._blocks[10].register_forward_hook(lambda m, i, out: maps.update(out=out))

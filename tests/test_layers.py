@@ -24,7 +24,8 @@ LAYERS: list[tuple[str, ...]] = [
     ("timid.io", "timid.paths", "timid.devices", "timid.videoio"),
     ("timid.locks", "timid.quiet", "timid.checkpointing", "timid.manifest"),
     ("timid.domains",),  # the test domains, shared by the datasets and the release
-    ("timid.specs",),  # the LTLf language and the task catalogue
+    ("timid.ltl",),  # the LTLf language
+    ("timid.specs",),  # the task catalogue, written in it
     ("timid.tasksets", "timid.checks"),
     ("timid.features",),
     ("timid.metrics", "timid.release"),
@@ -35,10 +36,9 @@ LAYERS: list[tuple[str, ...]] = [
     ("timid.predict",),  # a video file's prediction
     ("timid.models",),
     ("timid.twins",),  # runs that learn the same thing
+    ("timid.sim.config",),  # the simulation's settings
     ("timid.profiles",),  # composes each stage's settings
-    # the simulation still reads its dataset and arm settings from the profiles; they are to
-    # move into sim/ with a regeneration of the committed recipes (their keys hash sim's code)
-    ("timid.sim",),
+    ("timid.sim",),  # its entry points (generate, committed) take a whole profile
     ("timid.monitor",),  # the live monitor's parts (alarm, encoder, stream, validation)
     ("timid.engine",),
     ("timid.monitor.session",),  # a monitoring session loads a checkpoint through the engine

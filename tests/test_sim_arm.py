@@ -13,16 +13,17 @@ from timid.checks import verify_dataset
 from timid.errors import TimidError
 from timid.io import read_json
 from timid.manifest import load_manifest
-from timid.profiles import PROFILES, ArmConfig, get_profile
+from timid.profiles import PROFILES, get_profile
 from timid.sim.arm import episode as arm_episode
 from timid.sim.arm.cameras import ARM_VIEWS, arm_renderer
 from timid.sim.arm.config import check_config
-from timid.sim.arm.generate import generate_arm_dataset, recipe_key, run_episode
+from timid.sim.arm.generate import generate_arm_dataset, generation_key, run_episode
 from timid.sim.arm.jobs import plan_arm_jobs
 from timid.sim.arm.labels import GRASP
 from timid.sim.arm.probe import food_mask, frame_statistics, probe_auc
 from timid.sim.arm.scene import ArmScene, Placement, look
 from timid.sim.arm.script import MISTAKES, Mistake
+from timid.sim.config import ArmConfig
 from timid.sim.record import read_video
 
 # 3 clean and 4 mistake episodes (one of each kind), small and quick
@@ -102,7 +103,7 @@ def test_food_is_drawn_where_the_simulation_says(built):
 
 def test_same_seed_gives_byte_identical_files(built, tmp_path):
     root, manifest = built
-    key = recipe_key(CONFIG, 3)
+    key = generation_key(CONFIG, 3)
     jobs = plan_arm_jobs(CONFIG, 3)
     for job in (jobs[0], jobs[-1]):
         run_episode(job, CONFIG, NAME, str(tmp_path), key)
@@ -112,7 +113,7 @@ def test_same_seed_gives_byte_identical_files(built, tmp_path):
             assert a.read_bytes() == b.read_bytes(), rel
 
 
-def test_rerun_redoes_only_unfinished_episodes_and_refuses_another_recipe(built):
+def test_rerun_redoes_only_unfinished_episodes_and_refuses_another_generation_key(built):
     root, manifest = built
     base = paths.dataset_dir(NAME, root)
     victim = manifest.episodes[2].id
@@ -144,7 +145,7 @@ def test_every_profile_has_a_valid_arm_section_whose_defaults_name_the_arm_packa
         check_config(get_profile(name).arm)
 
 
-def test_cli_generates_arm_data_under_its_own_name_and_refuses_a_foreign_recipe(built, capsys):
+def test_cli_generates_arm_data_under_its_own_name_and_refuses_a_foreign_generation_key(built, capsys):
     from timid.cli import main
 
     root, _ = built  # holds tiny-arm made by the tests' config, not the tiny profile's
@@ -187,7 +188,7 @@ def test_arm_data_go_stale_when_what_they_build_on_changes(monkeypatch):
     monkeypatch.setattr(arm_generate, "digest_sources", lambda files: seen.extend(files) or "d")
     arm_generate.source_digest()
     names = {f.relative_to(paths.REPO_ROOT).as_posix() for f in seen}
-    assert {"timid/specs.py", "timid/sim/record.py", "timid/sim/driver.py",
+    assert {"timid/ltl.py", "timid/specs.py", "timid/sim/record.py", "timid/sim/driver.py",
             "timid/sim/episodes.py", "timid/sim/arm/scene.py", "timid/sim/arm/labels.py"} <= names
 
 

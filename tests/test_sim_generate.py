@@ -1,4 +1,4 @@
-"""`generate_dataset` and `timid generate`: layout on disk, determinism, resume, recipes, bad input."""
+"""`generate_dataset` and `timid generate`: layout, determinism, resume, committed manifests, bad input."""
 
 import itertools
 import json
@@ -21,9 +21,9 @@ from timid.io import read_json
 from timid.manifest import SPLITS, load_manifest, verify_checksums
 from timid.profiles import get_profile
 from timid.sim import generate as gen
+from timid.sim.committed import rebuild, write_committed
 from timid.sim.episodes import plan_jobs
 from timid.sim.plans import MIN_MISTAKE_SECONDS
-from timid.sim.recipes import rebuild, write_recipe
 from timid.sim.record import read_video, write_video
 from timid.specs import get_task
 
@@ -159,24 +159,24 @@ def test_data_made_by_other_code_is_refused_or_regenerated_with_force(built, tmp
     assert load_manifest("tiny", tmp_path).to_json() == old.to_json()  # nothing touched
     fresh = gen.generate_dataset(SMALL, root=tmp_path, seed=3, workers=1, progress=False, force=True)
     assert fresh.files == reference.files
-    traces = {read_json(f)["recipe"] for f in (base / "traces").glob("*.json")}
-    assert traces == {gen.recipe_key(SMALL.dataset, 3)}
+    traces = {read_json(f)["generation_key"] for f in (base / "traces").glob("*.json")}
+    assert traces == {gen.generation_key(SMALL.dataset, 3)}
 
 
-def test_recipe_key_covers_the_generator_source(monkeypatch):
-    key = gen.recipe_key(SMALL.dataset, 3)
+def test_generation_key_covers_the_generator_source(monkeypatch):
+    key = gen.generation_key(SMALL.dataset, 3)
     monkeypatch.setattr(gen, "source_digest", lambda: "edited")
-    assert gen.recipe_key(SMALL.dataset, 3) != key
+    assert gen.generation_key(SMALL.dataset, 3) != key
 
 
-def test_source_digest_follows_every_file_of_sim_and_specs(tmp_path, monkeypatch):
+def test_source_digest_follows_every_file_of_sim_the_language_and_the_tasks(tmp_path, monkeypatch):
     fake = tmp_path / "repo"
-    for rel in ("timid/specs.py", "timid/sim/a.py", "timid/sim/b.py"):
+    for rel in ("timid/ltl.py", "timid/specs.py", "timid/sim/a.py", "timid/sim/b.py"):
         (fake / rel).parent.mkdir(parents=True, exist_ok=True)
         (fake / rel).write_text(rel)
     monkeypatch.setattr(paths, "REPO_ROOT", fake)
     before = gen.source_digest()
-    for rel in ("timid/specs.py", "timid/sim/b.py"):
+    for rel in ("timid/ltl.py", "timid/specs.py", "timid/sim/b.py"):
         (fake / rel).write_text("changed")
         assert gen.source_digest() != before
         before = gen.source_digest()
@@ -184,16 +184,16 @@ def test_source_digest_follows_every_file_of_sim_and_specs(tmp_path, monkeypatch
     assert gen.source_digest() != before
 
 
-def test_recipe_rebuild_verifies_checksums(built, tmp_path):
+def test_a_committed_manifest_rebuilds_and_verifies_checksums(built, tmp_path):
     root, manifest = built
-    recipe = write_recipe(manifest, tmp_path / "small.json")
-    rebuilt = rebuild(str(recipe), root=tmp_path / "again", workers=1, progress=False)
+    committed = write_committed(manifest, tmp_path / "small.json")
+    rebuilt = rebuild(str(committed), root=tmp_path / "again", workers=1, progress=False)
     assert rebuilt.files == manifest.files
-    data = json.loads(recipe.read_text())
+    data = json.loads(committed.read_text())
     data["files"]["labels/mutex_l0_p01.npy"] = "0" * 64
-    recipe.write_text(json.dumps(data))
+    committed.write_text(json.dumps(data))
     with pytest.raises(TimidError, match="differ: labels/mutex_l0_p01.npy"):
-        rebuild(str(recipe), root=tmp_path / "again", workers=1, progress=False)
+        rebuild(str(committed), root=tmp_path / "again", workers=1, progress=False)
 
 
 def test_non_writable_output_folder_is_a_clear_error(tmp_path):
@@ -288,14 +288,14 @@ def test_cli_unknown_profile_is_one_line_error():
     assert "unknown profile 'nope'" in result.stderr and "Traceback" not in result.stderr
 
 
-def test_cli_missing_recipe_is_one_line_error(tmp_path):
+def test_cli_missing_committed_manifest_is_one_line_error(tmp_path):
     timid = Path(sys.executable).with_name("timid")
     result = subprocess.run([str(timid), "generate", "--manifest", str(tmp_path / "none")],
                             capture_output=True, text=True)
-    assert result.returncode == 2 and "no such recipe" in result.stderr
+    assert result.returncode == 2 and "no such committed manifest" in result.stderr
 
 
-def test_committed_recipes_exist_for_every_profile():
+def test_committed_manifests_exist_for_every_profile():
     folder = paths.REPO_ROOT / "data_manifests"
     for name in ("tiny", "default", "paper"):
         data = json.loads((folder / f"{name}.json").read_text())
@@ -303,11 +303,11 @@ def test_committed_recipes_exist_for_every_profile():
         assert data["config"]["dataset"] == json.loads(json.dumps(
             __import__("dataclasses").asdict(get_profile(name).dataset)))
         assert data["code_version"] == gen.code_version(), f"{name}.json was made by other generator code"
-        # tiny and default are committed with their checksums (built here); paper as a recipe only
+        # tiny and default are committed with their checksums (built here); paper as a config only
         assert bool(data["files"]) == (name != "paper")
 
 
-def test_default_recipe_lists_every_planned_episode_and_file():
+def test_the_default_committed_manifest_lists_every_planned_episode_and_file():
     """The committed default checksums cover exactly what its config plans (every episode,
     its labels, trace and one video per view), with the episode facts the planner gives."""
     data = json.loads((paths.REPO_ROOT / "data_manifests" / "default.json").read_text())

@@ -9,23 +9,20 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from timid.errors import TimidError
-from timid.specs import (
+from timid.ltl import (
     BINARY_OPS,
-    TASKS,
     UNARY_OPS,
     Binary,
     Const,
     FormulaSyntaxError,
     Prop,
-    Task,
     Unary,
-    check_propositions,
     evaluate,
-    get_task,
     parse,
     propositions,
     satisfaction,
 )
+from timid.specs import TASKS, Task, check_propositions, get_task
 
 PROPS = ("a", "b", "c")
 

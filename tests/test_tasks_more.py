@@ -13,6 +13,7 @@ from test_specs import FORMULAS, TRACES, holds
 from timid import tasksets
 from timid.data import dataset_tasks, load_training_data
 from timid.errors import TimidError
+from timid.ltl import Bound, Bounded, FormulaSyntaxError, Unary, evaluate, parse, satisfaction
 from timid.profiles import get_profile, with_tasks
 from timid.sim import propositions as vocabulary
 from timid.sim.layouts import LAYOUTS, PROXIMITY_RADIUS
@@ -30,18 +31,7 @@ from timid.sim.plans import (
     watched_per_robot,
 )
 from timid.sim.probe import order_free_statistics, probe_auc, simulated_table
-from timid.specs import (
-    DEADLINE,
-    TASKS,
-    Bound,
-    Bounded,
-    FormulaSyntaxError,
-    Unary,
-    evaluate,
-    get_task,
-    parse,
-    satisfaction,
-)
+from timid.specs import DEADLINE, TASKS, get_task
 
 NEW = ("response", "deadline", "absence", "exclusive")
 

@@ -21,47 +21,7 @@ from timid.models.lstm_ae.config import LSTMAESettings
 from timid.models.pel4vad.config import PEL4VADSettings
 from timid.models.qwen_vl.config import QwenVLConfig
 from timid.models.timid.config import TIMIDSettings
-
-
-@dataclass(frozen=True)
-class DatasetConfig:
-    """Dataset creation (:mod:`timid.sim`)."""
-
-    tasks: tuple[str, ...] = ("mutex", "ordering")
-    layouts: int = 3
-    # executions per (layout, task), or one count per task; pairs of one normal and one mistake
-    plans_per_layout_task: int | tuple[int, ...] = 26
-    robots: int = 3
-    views: tuple[str, ...] = ("top", "side_a", "side_b")
-    image_size: int = 224
-    fps: int = 10
-    episode_seconds: float = 22.0  # mean episode length
-    length_jitter: float = 0.2  # episode lengths are uniform in episode_seconds * (1 +- length_jitter)
-    shifted_per_task: int = 4  # shifted-domain executions per task (half normal, half mistake)
-    test_fraction: float = 0.3  # 0.3 of 39 executions per class: 24 test executions per task
-    val_fraction: float = 0.2  # of the training executions
-    workers: int = 2
-
-
-@dataclass(frozen=True)
-class ArmConfig:
-    """The robot-arm dataset ``<profile>-arm`` (:mod:`timid.sim.arm`): episodes, look and split.
-
-    Names are checked against the arm package (:func:`timid.sim.arm.config.check_config`):
-    ``mistakes`` from :data:`timid.sim.arm.script.MISTAKES`, ``views`` from
-    :data:`timid.sim.arm.cameras.ARM_VIEWS`.
-    """
-
-    episodes: int = 200
-    mistake_share: float = 0.5  # episodes with a planted mistake
-    mistakes: tuple[str, ...] = ("miss", "knock", "slip", "release")  # taken in turn by the mistake episodes
-    views: tuple[str, ...] = ("front", "left", "right")
-    image_size: int = 160
-    fps: int = 10  # must divide the 240 Hz physics
-    speed: tuple[float, float] = (0.8, 1.25)  # the arm's speed factor is uniform in this range
-    test_fraction: float = 0.2
-    val_fraction: float = 0.2  # of the training episodes
-    workers: int = 2
+from timid.sim.config import ArmConfig, DatasetConfig
 
 
 @dataclass(frozen=True)

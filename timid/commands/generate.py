@@ -6,7 +6,7 @@ verify`` lists: missing, changed since the manifest, of the wrong frame count
 or values) is generated again; data made by another config, seed or generator
 code stops the run unless ``--force`` regenerates it. With
 ``--manifest data_manifests/NAME`` it
-rebuilds a committed recipe instead and verifies every checksum. With
+rebuilds a committed manifest instead and verifies every checksum. With
 ``--domain arm`` it creates the profile's robot-arm dataset, ``<profile>-arm``
 (task ``grasp``, :mod:`timid.sim.arm`), instead of the multi-robot one. With
 ``--tasks response absence`` the dataset holds those tasks at the profile's scale
@@ -28,7 +28,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--workers", type=positive_int, default=None,
                         help="parallel processes (default: profile's)")
     parser.add_argument("--manifest", default=None,
-                        help="rebuild this committed recipe and verify its checksums")
+                        help="rebuild this committed manifest and verify its checksums")
     parser.add_argument("--force", action="store_true",
                         help="regenerate a dataset made by another config, seed or generator code")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -47,15 +47,15 @@ def reopen_bad_episodes(profile, seed: int, root) -> list[str]:
     An episode counts as finished when its trace exists (:mod:`timid.sim.generate`),
     so removing the trace of an episode with a bad file makes the next run
     generate that episode, and only that one, again. A dataset of another
-    recipe, or one whose manifest is unreadable, is left alone.
+    generation key, or one whose manifest is unreadable, is left alone.
     """
-    from timid.sim.generate import recipe_key
+    from timid.sim.generate import generation_key
 
-    return reopen_dataset(profile.name, recipe_key(profile.dataset, seed), seed, root)
+    return reopen_dataset(profile.name, generation_key(profile.dataset, seed), seed, root)
 
 
-def reopen_dataset(name: str, recipe: str, seed: int, root) -> list[str]:
-    """:func:`reopen_bad_episodes` for dataset ``name`` made by ``recipe`` (any domain)."""
+def reopen_dataset(name: str, key: str, seed: int, root) -> list[str]:
+    """:func:`reopen_bad_episodes` for dataset ``name`` of generation key ``key`` (any domain)."""
     from timid import paths
     from timid.checks import verify_dataset
     from timid.manifest import load_manifest
@@ -64,7 +64,7 @@ def reopen_dataset(name: str, recipe: str, seed: int, root) -> list[str]:
         manifest = load_manifest(name, root)
     except (FileNotFoundError, ValueError):  # none yet, or unreadable: generation rewrites it
         return []
-    if manifest.seed != seed or manifest.config.get("recipe") != recipe:
+    if manifest.seed != seed or manifest.config.get("generation_key") != key:
         return []
     problems = verify_dataset(manifest, root)
     for episode in sorted({problem.episode for problem in problems}):
@@ -75,9 +75,9 @@ def reopen_dataset(name: str, recipe: str, seed: int, root) -> list[str]:
 def generate_arm(args, profile):
     """``--domain arm``: the profile's arm dataset, bad episodes redone first."""
     from timid.sim.arm.config import dataset_name
-    from timid.sim.arm.generate import generate_arm_dataset, recipe_key
+    from timid.sim.arm.generate import generate_arm_dataset, generation_key
 
-    for problem in reopen_dataset(dataset_name(profile.name), recipe_key(profile.arm, args.seed), args.seed,
+    for problem in reopen_dataset(dataset_name(profile.name), generation_key(profile.arm, args.seed), args.seed,
                                   args.data_root):
         print(f"redo: {problem}")
     return generate_arm_dataset(profile, root=args.data_root, seed=args.seed, workers=args.workers,
@@ -102,16 +102,16 @@ def run(args) -> int:
 
     if args.tasks and (args.domain == "arm" or args.manifest):
         raise TimidError("--tasks: the tasks of a multi-robot dataset; not with --domain arm or "
-                         "--manifest (a recipe has its own)")
+                         "--manifest (a committed manifest has its own)")
     if args.manifest and args.domain == "arm":
-        raise TimidError("--manifest: committed recipes are multi-robot datasets; drop --domain arm")
+        raise TimidError("--manifest: committed manifests are multi-robot datasets; drop --domain arm")
     if args.manifest:
         from timid.io import read_json
         from timid.manifest import Manifest
-        from timid.sim.recipes import rebuild, recipe_path
+        from timid.sim.committed import committed_path, rebuild
 
-        recipe = recipe_path(args.manifest)
-        name = Manifest.from_json(read_json(recipe), source=str(recipe)).name
+        committed = committed_path(args.manifest)
+        name = Manifest.from_json(read_json(committed), source=str(committed)).name
     else:
         from timid.sim.arm.config import dataset_name
 

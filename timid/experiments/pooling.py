@@ -5,7 +5,7 @@ candidate frame descriptors at once (:data:`CANDIDATES`): the head's 1280 channe
 or maxed over space or averaged over a 2 x 2 or 3 x 3 grid, and the maps of block 4 (stride
 8, 40 channels) and block 10 (stride 16, 112 channels) maxed over space or averaged over a
 5 x 5 grid; a segment is the mean of its frames' descriptors (and, for ``head_mean+motion``,
-the mean absolute difference of consecutive ones: the ``efficientnet_lite0`` recipe). Each
+the mean absolute difference of consecutive ones: the ``efficientnet_lite0`` pooling). Each
 candidate is scored by the perception probes of :mod:`timid.experiments.signal`, fitted on
 the train split and scored on the **val** split only, so the choice never sees test.
 ``python -m timid.experiments.pooling --profile default`` writes

@@ -114,7 +114,7 @@ def probe_rungs(dataset: str, tasks, backbone: str, root: str | os.PathLike | No
                 fit: str = "train", score: str = "test") -> pd.DataFrame:
     """The perception and strong-supervision rungs of every task: one row per probe
     (task, rung, target, backbone, ap, roc_auc, positives), fitted on split ``fit`` and
-    scored on split ``score`` (``val`` to choose a feature recipe, ``test`` to report)."""
+    scored on split ``score`` (``val`` to choose the features, ``test`` to report)."""
     rows = []
     for task in tasks:
         train = split_segments(dataset, task, fit, backbone, root)

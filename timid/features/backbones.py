@@ -37,7 +37,7 @@ class VideoBackbone(ABC):
     """Segments -> vectors. Subclasses set ``name``, ``mean``, ``std`` and embed segments."""
 
     name: str = ""
-    recipe: str = ""  # how a segment vector is made from the model's outputs
+    pooling: str = ""  # how a segment vector is made from the model's outputs
     mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
     std: tuple[float, float, float] = (1.0, 1.0, 1.0)
     channels_last: bool = False
@@ -90,7 +90,7 @@ class VideoBackbone(ABC):
             "weights_file": path.name if path is not None else None,
             "weights_sha256": self.weights_sha256, "dim": self.dim,
             "input_size": self.input_size, "frames_per_segment": self.frames_per_segment,
-            "crops": self.crops, "segment_length": SEGMENT_LENGTH, "recipe": self.recipe,
+            "crops": self.crops, "segment_length": SEGMENT_LENGTH, "pooling": self.pooling,
             "precision": self.precision,
         }
 
@@ -155,7 +155,7 @@ class FrameBackbone(VideoBackbone):
     frames (:func:`segment_vectors`), without it the mean alone (:meth:`pool_segment`).
     """
 
-    recipe = "frame-mean+abs-diff-mean"
+    pooling = "frame-mean+abs-diff-mean"
     motion = True
 
     @property
@@ -258,7 +258,7 @@ class EfficientNetLite0GridBackbone(EfficientNetLite0Backbone):
     """
 
     name = "efficientnet_lite0_grid"
-    recipe = "block10-grid5-frame-mean"
+    pooling = "block10-grid5-frame-mean"
     motion = False
     frame_dim = 112 * 5 * 5
 
@@ -370,7 +370,7 @@ class VideoMAEBackbone(VideoBackbone):
     """VideoMAE (``VideoMAEModel``) on the segment's clip; frames and size from its config."""
 
     name = "videomae"
-    recipe = "clip-token-mean"
+    pooling = "clip-token-mean"
     default_weights = "MCG-NJU/videomae-base"
 
     def _weights_path(self) -> Path:

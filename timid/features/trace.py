@@ -64,7 +64,7 @@ class TraceBackbone(VideoBackbone):
     """Segments from the trace: the shares of :data:`PROPOSITIONS`, randomly embedded, noisy."""
 
     name = "trace"
-    recipe = f"trace-shares-embedded-{DIM}-noise-{NOISE}"
+    pooling = f"trace-shares-embedded-{DIM}-noise-{NOISE}"
 
     def _build(self) -> torch.nn.Module:
         projection = torch.nn.Linear(len(PROPOSITIONS), DIM, bias=False)

@@ -1,7 +1,7 @@
 """Segment vectors from a stream of frames, each ready the moment its segment completes.
 
 The windows, sampled frames and vectors are those of the offline cache
-(:class:`timid.features.video.SegmentReader`, the backbone's recipe): 16-frame
+(:class:`timid.features.video.SegmentReader`, the backbone's pooling): 16-frame
 windows, ``frames_per_segment`` frames sampled at the centres of equal parts,
 a last partial window kept when it holds at least half a segment (its missing
 samples repeat its last frame). With a frame backbone each sampled frame is

@@ -3,8 +3,8 @@
 A domain gives its jobs and a per-episode function ``run_episode(job,
 config, name, root, key) -> Episode`` that writes one episode's files, its
 trace last, and reuses them when already finished (:func:`finished_frames`).
-:func:`drive` refuses (or, with ``force``, removes) episodes made by another
-recipe, runs the jobs in one process or a spawn pool, and writes the
+:func:`drive` refuses (or, with ``force``, removes) episodes of another
+generation key, runs the jobs in one process or a spawn pool, and writes the
 manifest, with a sha256 per file, once every episode is done.
 """
 
@@ -31,8 +31,10 @@ DATA_PARTS = ("videos", "labels", "traces")
 
 
 def generator_sources() -> list[Path]:
-    """The source a simulated dataset depends on: ``timid/specs.py`` and ``timid/sim/*.py``."""
-    return [paths.REPO_ROOT / "timid" / "specs.py"] + sorted((paths.REPO_ROOT / "timid" / "sim").glob("*.py"))
+    """The source a simulated dataset depends on: the LTLf language and the task catalogue
+    (``timid/ltl.py``, ``timid/specs.py``) and ``timid/sim/*.py``."""
+    package = paths.REPO_ROOT / "timid"
+    return [package / "ltl.py", package / "specs.py"] + sorted((package / "sim").glob("*.py"))
 
 
 def digest_sources(files: Sequence[Path]) -> str:
@@ -92,11 +94,11 @@ def check_writable(folder: Path) -> None:
 
 
 def stale_episodes(name: str, root, key: str) -> list[str]:
-    """Episodes on disk made from another recipe (config, seed or generator code)."""
+    """Episodes on disk of another generation key (config, seed or generator code)."""
     folder = paths.dataset_dir(name, root) / "traces"
     stale = []
     for file in sorted(folder.glob("*.json")) if folder.is_dir() else []:
-        if read_json(file).get("recipe") != key:
+        if read_json(file).get("generation_key") != key:
             stale.append(file.stem)
     return stale
 

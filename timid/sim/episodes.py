@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from timid.errors import TimidError
-from timid.profiles import DatasetConfig
+from timid.sim.config import DatasetConfig
 from timid.sim.layouts import LAYOUTS, MAX_ROBOTS, get_layouts
 from timid.sim.objects import OBJECTS
 from timid.sim.propositions import derived_names

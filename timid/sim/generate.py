@@ -20,9 +20,10 @@ from timid import __version__, paths
 from timid.errors import TimidError
 from timid.io import atomic_save_npy, atomic_write_json
 from timid.manifest import Episode, Manifest
-from timid.profiles import DatasetConfig, Profile
+from timid.profiles import Profile
 from timid.sim import layouts as layout_facts
 from timid.sim import motion
+from timid.sim.config import DatasetConfig
 from timid.sim.driver import digest_sources, drive, finished_frames, generator_sources
 from timid.sim.episodes import EpisodeJob, plan_jobs
 from timid.sim.layouts import depot_slots, get_layouts
@@ -48,7 +49,7 @@ CHUNK = 2  # jobs a worker takes at once: the two episodes of a pair, adjacent i
 
 
 def source_digest() -> str:
-    """A digest of the source of ``timid/specs.py`` and every module of ``timid/sim/``."""
+    """A digest of the generator's source (:func:`timid.sim.driver.generator_sources`)."""
     return digest_sources(generator_sources())
 
 
@@ -66,7 +67,7 @@ def world_facts() -> dict:
     }
 
 
-def recipe_key(config: DatasetConfig, seed: int) -> str:
+def generation_key(config: DatasetConfig, seed: int) -> str:
     """Identifies what an episode file was generated from (config, seed, world, generator source)."""
     text = json.dumps({"dataset": asdict(config), "seed": seed, "world": world_facts(),
                        "code": source_digest()},
@@ -74,11 +75,11 @@ def recipe_key(config: DatasetConfig, seed: int) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def recipe_config(profile: Profile, seed: int) -> dict:
-    """The manifest's ``config``: profile name, dataset section, world constants, recipe key."""
+def manifest_config(profile: Profile, seed: int) -> dict:
+    """The manifest's ``config``: profile name, dataset section, world constants, generation key."""
     return json.loads(json.dumps(  # JSON types, as a loaded manifest has them
         {"profile": profile.name, "dataset": asdict(profile.dataset), "world": world_facts(),
-         "recipe": recipe_key(profile.dataset, seed)}))
+         "generation_key": generation_key(profile.dataset, seed)}))
 
 
 def views_of(job: EpisodeJob, config: DatasetConfig) -> tuple[str, ...]:
@@ -209,7 +210,7 @@ def run_episode(job: EpisodeJob, config: DatasetConfig, name: str, root: str, ke
     atomic_save_npy(paths.labels_path(name, job.id, root), labels)
     record = episode_record(job, config, len(trace))
     atomic_write_json(paths.trace_path(name, job.id, root), {
-        "episode": job.id, "recipe": key, "task": job.task, "label": job.label,
+        "episode": job.id, "generation_key": key, "task": job.task, "label": job.label,
         "n_frames": len(trace), "fps": config.fps, "schedules": schedules,
         "layout": get_layouts(job.layout + 1)[job.layout].name, "plan": plan.to_json(),
         "propositions": [sorted(frame) for frame in trace],
@@ -222,14 +223,14 @@ def generate_dataset(profile: Profile, root=None, seed: int = 0, workers: int | 
                      progress: bool = True, force: bool = False) -> Manifest:
     """Generate (or finish) the dataset of ``profile`` under the data root; returns its manifest.
 
-    Episodes already made by the same recipe are kept. Episodes made by
+    Episodes already made with the same generation key are kept. Episodes made by
     another config, seed or generator code stop the run with an error, or,
     with ``force``, the dataset is removed and generated anew.
     """
     config = profile.dataset
     return drive(profile.name, plan_jobs(config, seed), run_episode, config, root=root,
-                 key=recipe_key(config, seed), seed=seed, workers=workers or config.workers,
-                 code_version=code_version(), manifest_config=recipe_config(profile, seed),
+                 key=generation_key(config, seed), seed=seed, workers=workers or config.workers,
+                 code_version=code_version(), manifest_config=manifest_config(profile, seed),
                  progress=progress, force=force, chunk=CHUNK)
 
 

@@ -15,9 +15,8 @@ from contextlib import contextmanager
 from functools import cache
 
 import numpy as np
-import pybullet
-import pybullet_data
-from pybullet_utils.bullet_client import BulletClient
+
+from timid.sim.bullet import BulletClient, pybullet, pybullet_data
 
 LION_RGBA = (0.95, 0.62, 0.10, 1.0)  # golden, far from the ball's green
 BALL_RGBA = (0.10, 0.85, 0.15, 1.0)

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pybullet
 
 from timid.io import atomic_path
+from timid.sim.bullet import pybullet
 from timid.sim.world import World
 from timid.videoio import iter_frames, open_video
 

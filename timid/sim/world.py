@@ -15,9 +15,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pybullet
 
 from timid.io import atomic_path
+from timid.sim.bullet import pybullet
 from timid.sim.layouts import ARENA_HALF, MAX_ROBOTS, ROBOT_RADIUS, WALL_HEIGHT, WALL_THICKNESS, Layout
 from timid.sim.objects import add_object, connect
 

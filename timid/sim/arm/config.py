@@ -1,4 +1,4 @@
-"""An arm dataset's name and the checks of its :class:`timid.profiles.ArmConfig` (its sizes per profile).
+"""An arm dataset's name and the checks of its :class:`timid.sim.config.ArmConfig` (its sizes per profile).
 
 The dataset of profile ``P`` is called ``P-arm``. Its episodes come in two
 classes, clean executions and executions with one planted mistake, the
@@ -8,10 +8,10 @@ mistakes taking the kinds of :data:`timid.sim.arm.script.MISTAKES` in turn.
 from __future__ import annotations
 
 from timid.errors import TimidError
-from timid.profiles import ArmConfig
 from timid.sim.arm.cameras import ARM_VIEWS
 from timid.sim.arm.scene import TIME_STEP
 from timid.sim.arm.script import MISTAKES
+from timid.sim.config import ArmConfig
 from timid.sim.episodes import check_splits_and_workers
 
 SUFFIX = "-arm"

@@ -13,12 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from timid.errors import TimidError
-from timid.profiles import ArmConfig
 from timid.sim.arm.cameras import arm_renderer
 from timid.sim.arm.jobs import ArmJob
 from timid.sim.arm.labels import GRASP, frame_propositions
 from timid.sim.arm.scene import ArmScene, Placement, look
 from timid.sim.arm.script import CARRY_INJECTION, Executor, Mistake, script
+from timid.sim.config import ArmConfig
 
 MAX_ATTEMPTS = 12
 FOOD_AREA = ((-0.05, 0.15), (-0.22, -0.08))  # (x range, y range) on the table

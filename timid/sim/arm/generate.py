@@ -2,7 +2,7 @@
 
 Per episode: one MP4 per view, then the frame labels, then the trace, each
 atomic; the trace marks the episode finished, so a rerun skips it. Episodes
-made by another recipe (config, seed, or the source of this package and of
+of another generation key (config, seed, or the source of this package and of
 what it builds on: :func:`source_digest`) stop the run
 unless ``force`` regenerates the dataset. The manifest comes last.
 """
@@ -19,10 +19,11 @@ import numpy as np
 from timid import __version__, paths
 from timid.io import atomic_save_npy, atomic_write_json
 from timid.manifest import Episode, Manifest
-from timid.profiles import ArmConfig, Profile
+from timid.profiles import Profile
 from timid.sim.arm import episode as arm_episode
 from timid.sim.arm.config import check_config, dataset_name
 from timid.sim.arm.jobs import TASK, ArmJob, plan_arm_jobs
+from timid.sim.config import ArmConfig
 from timid.sim.driver import digest_sources, drive, finished_frames, generator_sources
 from timid.sim.record import write_video
 
@@ -39,7 +40,7 @@ def code_version() -> str:
     return f"{__version__}+arm.{source_digest()}"
 
 
-def recipe_key(config: ArmConfig, seed: int) -> str:
+def generation_key(config: ArmConfig, seed: int) -> str:
     """Identifies what an episode file was generated from (config, seed, generator source)."""
     text = json.dumps({"arm": asdict(config), "seed": seed, "code": source_digest()}, sort_keys=True, default=list)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -61,7 +62,7 @@ def run_episode(job: ArmJob, config: ArmConfig, name: str, root: str, key: str) 
     atomic_save_npy(paths.labels_path(name, job.id, root), ex.labels)
     d = ex.draw
     atomic_write_json(paths.trace_path(name, job.id, root), {
-        "episode": job.id, "recipe": key, "task": TASK, "label": job.label, "n_frames": len(ex.trace),
+        "episode": job.id, "generation_key": key, "task": TASK, "label": job.label, "n_frames": len(ex.trace),
         "fps": config.fps, "attempts": ex.attempts, "mistake": job.mistake,
         "injection_s": ex.injection, "placement": asdict(d.placement), "light": list(d.light),
         "ambient": d.ambient, "diffuse": d.diffuse, "speed": d.speed,
@@ -76,9 +77,9 @@ def generate_arm_dataset(profile: Profile, root=None, seed: int = 0, workers: in
     """Generate (or finish) the arm dataset of ``profile`` (its ``arm`` section); returns its manifest."""
     config = profile.arm
     check_config(config)
-    key = recipe_key(config, seed)
+    key = generation_key(config, seed)
     manifest_config = json.loads(json.dumps({"profile": profile.name, "domain": "arm", "arm": asdict(config),
-                                             "recipe": key}))
+                                             "generation_key": key}))
     return drive(dataset_name(profile.name), plan_arm_jobs(config, seed), run_episode, config, root=root, key=key,
                  seed=seed, workers=workers or config.workers, code_version=code_version(),
                  manifest_config=manifest_config, progress=progress, force=force)

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from timid.profiles import ArmConfig
 from timid.sim.arm.config import check_config, class_counts
+from timid.sim.config import ArmConfig
 from timid.sim.episodes import episode_seed, split_counts
 
 TASK = "grasp"

@@ -11,8 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet
 
+from timid.sim.bullet import pybullet
 from timid.sim.objects import connect
 from timid.sim.world import Appearance
 

@@ -1,7 +1,7 @@
-"""Committed dataset recipes (``data_manifests/``): write them, rebuild and verify from them.
+"""Committed dataset manifests (``data_manifests/``): write them, rebuild and verify from them.
 
-A recipe is a manifest without a data root: the profile's name, generator
-config, seed, episodes and the sha256 of every file. Rebuilding one generates
+A committed manifest is a dataset's manifest without a data root: the profile's name,
+generator config, seed, episodes and the sha256 of every file. Rebuilding one generates
 the dataset with that config and seed and checks every checksum.
 """
 
@@ -17,20 +17,21 @@ from timid.manifest import Manifest
 from timid.profiles import get_profile
 from timid.sim.generate import dataset_config_from, generate_dataset
 
-RECIPES_DIR = paths.REPO_ROOT / "data_manifests"
+COMMITTED_DIR = paths.REPO_ROOT / "data_manifests"
 
 
-def recipe_path(name_or_path: str) -> Path:
+def committed_path(name_or_path: str) -> Path:
     """``data_manifests/tiny``, ``tiny``, or a path to a ``.json`` file."""
     path = Path(name_or_path)
-    candidates = [path, path.with_suffix(".json"), RECIPES_DIR / path.name, RECIPES_DIR / f"{path.name}.json"]
+    candidates = [path, path.with_suffix(".json"), COMMITTED_DIR / path.name, COMMITTED_DIR / f"{path.name}.json"]
     for candidate in candidates:
         if candidate.is_file():
             return candidate
-    raise FileNotFoundError(f"{name_or_path}: no such recipe (looked for {', '.join(map(str, candidates))})")
+    raise FileNotFoundError(f"{name_or_path}: no such committed manifest "
+                            f"(looked for {', '.join(map(str, candidates))})")
 
 
-def write_recipe(manifest: Manifest, path: str | Path, note: str = "") -> Path:
+def write_committed(manifest: Manifest, path: str | Path, note: str = "") -> Path:
     data = manifest.to_json()
     if note:
         data["note"] = note
@@ -38,14 +39,15 @@ def write_recipe(manifest: Manifest, path: str | Path, note: str = "") -> Path:
     return Path(path)
 
 
-def rebuild(recipe: str, root=None, workers: int | None = None, progress: bool = True) -> Manifest:
-    """Generate the dataset a recipe describes and verify its checksums (TimidError on mismatch)."""
-    path = recipe_path(recipe)
+def rebuild(committed: str, root=None, workers: int | None = None, progress: bool = True) -> Manifest:
+    """Generate the dataset a committed manifest describes and verify its checksums (TimidError
+    on mismatch)."""
+    path = committed_path(committed)
     data = read_json(path)
     expected = Manifest.from_json(data, source=str(path))
     config = expected.config
     if "dataset" not in config or "profile" not in config:
-        raise TimidError(f"{path}: recipe has no config.profile / config.dataset")
+        raise TimidError(f"{path}: committed manifest has no config.profile / config.dataset")
     profile = replace(get_profile(config["profile"]), dataset=dataset_config_from(config["dataset"]))
     built = generate_dataset(profile, root=root, seed=expected.seed, workers=workers, progress=progress)
     if not expected.files:
@@ -57,6 +59,6 @@ def rebuild(recipe: str, root=None, workers: int | None = None, progress: bool =
     if missing or differ or extra:
         parts = [f"{label}: {', '.join(items[:20])}{' ...' if len(items) > 20 else ''}"
                  for label, items in (("differ", differ), ("missing", missing), ("unexpected", extra)) if items]
-        raise TimidError(f"{path}: rebuilt dataset does not match the recipe's checksums "
+        raise TimidError(f"{path}: rebuilt dataset does not match the committed checksums "
                          f"({len(differ) + len(missing) + len(extra)} files; " + "; ".join(parts) + ")")
     return built
