@@ -129,3 +129,19 @@ def test_the_table_trains_every_loss_on_perfect_perception_and_real_features(tin
     assert set(table["mode"]) <= {"localised", "smeared", "misplaced"}
     again = stability.stability_table("tiny", 1, tmp_path / "runs", data, jobs=1)
     pd.testing.assert_frame_equal(table, again)
+
+
+def test_the_findings_give_each_backbone_its_auc_range_modes_and_the_gain_of_choosing():
+    runs = pd.DataFrame({"backbone": ["trace"] * 3 + ["cnn"] * 3, "loss": ["paper"] * 6,
+                         "task": ["mutex"] * 6, "seed": [0, 1, 2] * 2,
+                         "val_sufficiency": [0.0, 1.0, 0.5, 0.2, 0.1, 0.0],
+                         "val_video_auc": [1.0, 0.95, 0.9, 0.5, 0.8, 0.44],
+                         "test_f1": [0.1, 0.8, 0.3, 0.2, 0.1, 0.3],
+                         "mode": ["misplaced", "localised", "smeared"] + ["misplaced"] * 3})
+    text = stability.findings(runs, restarts=2)
+    assert "On `trace` the kept checkpoints' validation video ROC-AUC runs from 90 to 100 %" in text
+    assert "of its 3 runs 1 localised, 1 smeared, 1 misplaced" in text
+    # trace: pairs {0,1} -> 1, {0,2} -> 2, {1,2} -> 1: (0.8 + 0.3 + 0.8) / 3
+    assert "the most sufficient of 2: paper 40.0 -> 63.3." in text
+    assert "On `cnn` the kept checkpoints' validation video ROC-AUC runs from 44 to 80 %" in text
+    assert "of its 3 runs 0 localised, 0 smeared, 3 misplaced" in text

@@ -12,7 +12,8 @@ what a camera gives. Every run is read three ways:
 * **where the scores go** (test, mistake videos): the share of mistake segments scored at or
   above one half (``hit``), the share of the other segments of those videos scored so
   (``spill``), and the mode it makes (:func:`failure_mode`): ``localised``, ``smeared`` (the
-  whole mistake video flagged) or ``misplaced`` (the flag elsewhere than the mistake).
+  whole mistake video flagged) or ``misplaced`` (fewer than half of the mistake segments flagged: the
+  flags elsewhere, or hardly any).
 
 ``python -m timid.experiments.stability --profile default`` trains the runs under
 ``<data root>/runs/stability/<backbone>/<loss>`` (finished runs are read back) and writes
@@ -168,6 +169,26 @@ def best_of(table: pd.DataFrame, restarts: int) -> pd.DataFrame:
     picked = pd.DataFrame(rows).groupby(keys, sort=False)["test_f1"]
     return picked.agg(["mean", "std", "count"]).rename(
         columns={"mean": "test_f1_mean", "std": "test_f1_std", "count": "sets"}).reset_index()
+
+
+def findings(table: pd.DataFrame, restarts: int = 3) -> str:
+    """What a run table says, per backbone, in sentences: the range of the kept checkpoints'
+    validation video ROC-AUC, the runs in each mode, and, per loss, the mean test F1 of one run
+    against that of the most sufficient of ``restarts`` (:func:`best_of`; percent)."""
+    chosen = best_of(table, restarts).groupby(["backbone", "loss"], sort=False)["test_f1_mean"].mean()
+    single = table.groupby(["backbone", "loss"], sort=False)["test_f1"].mean()
+    sentences = []
+    for backbone, runs in table.groupby("backbone", sort=False):
+        modes = runs["mode"].value_counts()
+        counted = ", ".join(f"{modes.get(mode, 0)} {mode}" for mode in ("localised", "smeared", "misplaced"))
+        losses = "; ".join(f"{loss} {100 * single[(backbone, loss)]:.1f} -> {100 * chosen[(backbone, loss)]:.1f}"
+                           for loss in runs["loss"].unique())
+        sentences.append(
+            f"On `{backbone}` the kept checkpoints' validation video ROC-AUC runs from "
+            f"{100 * runs['val_video_auc'].min():.0f} to {100 * runs['val_video_auc'].max():.0f} %, "
+            f"and of its {len(runs)} runs {counted}. Mean test F1 over tasks, one run -> the most "
+            f"sufficient of {restarts}: {losses}.")
+    return " ".join(sentences)
 
 
 def main(argv=None) -> None:
