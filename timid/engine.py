@@ -29,7 +29,6 @@ from lightning.pytorch.loggers import CSVLogger
 from timid import paths, tasksets
 from timid.checkpointing import AtomicCheckpointIO, ExactResume, describe_load_error, replacing
 from timid.data import (
-    RELEASE_PREFIX,
     TASK_SEPARATOR,
     LoadedVideo,
     TrainingData,
@@ -37,8 +36,7 @@ from timid.data import (
     check_splits,
     dataset_tasks,
     load_training_data,
-    manifest_tests,
-    release_training_data,
+    test_sets,
 )
 from timid.devices import CPU, Hardware
 from timid.domains import TEST_DOMAINS
@@ -371,15 +369,9 @@ def domain_test_sets(module: MistakeModel, dataset: str, domain: str | None = No
     task, meta = module.task, module.feature_meta
     if domain is not None and domain not in TEST_DOMAINS:
         raise TimidError(f"unknown domain {domain!r} (choose from: {', '.join(TEST_DOMAINS)})")
-    if dataset.startswith(RELEASE_PREFIX):
-        tests = release_training_data(dataset[len(RELEASE_PREFIX):], paths.data_root(data_root)).tests
-    else:
-        backbone = meta.get("backbone")
-        if not backbone:
-            raise TimidError("the checkpoint does not name its feature backbone")
-        selection = tasksets.parse(task, prompt_tasks(module) or None)
-        tests = manifest_tests(dataset, selection.test, backbone, selection.single is None,
-                               data_root, (domain,) if domain else MANIFEST_DOMAINS)
+    selection = tasksets.parse(task, prompt_tasks(module) or None)
+    tests = test_sets(dataset, selection.test, meta.get("backbone"), selection.single is None,
+                      data_root, (domain,) if domain else MANIFEST_DOMAINS)
     if domain:
         tests = {name: items for name, items in tests.items()
                  if name.partition(TASK_SEPARATOR)[0] == domain}

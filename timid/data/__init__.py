@@ -22,6 +22,7 @@ from timid.data.sources import (
     release_training_data,
     several_tasks_training_data,
     test_set_name,
+    test_sets,
 )
 
 __all__ = [
@@ -29,5 +30,5 @@ __all__ = [
     "ReleaseItem", "TrainingData", "VideoDataModule", "VideoItem", "check_splits",
     "collate_items", "collate_padded", "dataset_tasks", "feature_statistics",
     "load_training_data", "manifest_tests", "manifest_training_data", "manifest_videos",
-    "release_training_data", "several_tasks_training_data", "test_set_name", "uniform_bins",
+    "release_training_data", "several_tasks_training_data", "test_set_name", "test_sets", "uniform_bins",
 ]

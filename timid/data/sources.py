@@ -194,6 +194,19 @@ def dataset_tasks(dataset: str, root: str | os.PathLike | None = None) -> tuple[
     return tuple(dict.fromkeys(ep.task for ep in load_manifest(dataset, root).episodes))
 
 
+def test_sets(dataset: str, tasks: tuple[str, ...], backbone: str | None, by_task: bool,
+              root: str | os.PathLike | None = None,
+              domains: tuple[str, ...] = DOMAINS) -> dict[str, list]:
+    """The test sets of either source: the release's one (``sim``), or a generated dataset's
+    per domain (:func:`manifest_tests`, read through ``backbone``'s features)."""
+    if dataset.startswith(RELEASE_PREFIX):
+        return release_training_data(dataset[len(RELEASE_PREFIX):], paths.data_root(root)).tests
+    if not backbone:
+        raise TimidError(f"dataset {dataset!r}: its test videos need a feature backbone, and "
+                         "the checkpoint names none")
+    return manifest_tests(dataset, tasks, backbone, by_task, root, domains)
+
+
 def load_training_data(dataset: str, task: str, backbone: str, prompt_encoder: str,
                        root: str | os.PathLike | None = None, seed: int = 0) -> TrainingData:
     """Either source: ``release:<benchmark>`` or a generated dataset's name; ``task`` is a
