@@ -116,6 +116,14 @@ def test_probe_of_a_separable_target_is_perfect_and_of_noise_near_chance():
     assert abs(noise["roc_auc"] - 0.5) < 0.1
 
 
+def test_the_strong_probe_is_read_per_video_by_its_highest_segment():
+    segments = signal.Segments(np.zeros((5, 1)), {signal.MISTAKE: np.zeros(5, np.uint8)},
+                               videos=np.array([0, 0, 1, 1, 2]), video_labels=np.array([1, 0, 0]))
+    # highest scores per video: 0.9, 0.3, 0.95 -> the mistake video ranks above one of two normal
+    assert signal.video_read_out(segments, np.array([0.1, 0.9, 0.3, 0.2, 0.95])) == pytest.approx(0.5)
+    assert np.isnan(signal.video_read_out(signal.Segments(np.zeros((2, 1)), {}), np.zeros(2)))
+
+
 def test_probe_without_both_classes_is_not_a_number():
     one_class = _segments(np.arange(10), np.zeros(10))
     assert np.isnan(signal.probe(one_class, one_class, "lion")["ap"])
@@ -137,8 +145,11 @@ def test_probe_rungs_on_trace_features_read_every_view_and_the_truth(tmp_path):
     np.testing.assert_array_equal(segments.truth["lion&ball"], [1, 0, 0] * 2)
     np.testing.assert_array_equal(segments.truth["ball2"], [0, 0, 0, 0, 1, 1])
     np.testing.assert_array_equal(segments.truth[signal.MISTAKE], [0, 0, 0, 0, 1, 1])
+    np.testing.assert_array_equal(segments.videos, [0, 0, 0, 1, 1, 1])
+    np.testing.assert_array_equal(segments.video_labels, [ep.label for ep in episodes[2:]])
     table = signal.probe_rungs("unit", ["mutex"], "trace", tmp_path)
     assert list(table["target"]) == ["lion", "ball", "lion&ball", signal.MISTAKE]
+    assert table["video_roc_auc"].iloc[:3].isna().all()
     assert list(table["rung"]) == ["perception"] * 3 + ["strong supervision"]
     with pytest.raises(TimidError, match="no sim val execution"):
         signal.split_segments("unit", "mutex", "val", "trace", tmp_path)

@@ -7,7 +7,9 @@ Rungs, per task, on the same simulated test split:
   train split with the trace's truth (a segment holds a proposition when it holds in at least
   half its frames, the rule of :func:`timid.features.segments.segment_labels`);
 * **strong supervision**: the same probe trained on the segment labels of the mistake (its
-  frame labels): an upper bound the weakly supervised models never get;
+  frame labels): an upper bound the weakly supervised models never get; read per video too
+  (its highest segment score against the video's label: ``video_roc_auc``), the most that a
+  model's video-level detection could get from these features with a linear read-out;
 * **perfect perception**: the models trained and tested on the ``trace`` backbone
   (:mod:`timid.features.trace`), through the normal engine;
 * **real features**: the same models on the profile's backbone.
@@ -57,6 +59,8 @@ class Segments:
 
     features: np.ndarray  # (N, D), the crops' mean
     truth: dict[str, np.ndarray]  # target -> (N,) 0/1
+    videos: np.ndarray | None = None  # (N,) the index of each segment's video, when known
+    video_labels: np.ndarray | None = None  # (V,) each video's label (the execution's)
 
 
 def split_videos(dataset: str, task: str, split: str, root: str | os.PathLike | None = None,
@@ -84,7 +88,7 @@ def stack_truth(truths: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 def split_segments(dataset: str, task: str, split: str, backbone: str,
                    root: str | os.PathLike | None = None, domain: str = "sim") -> Segments:
     """The segments of ``split`` (every view, features of ``backbone``) with their truth."""
-    features, truths = [], []
+    features, truths, labels = [], [], []
     for episode, view, truth in split_videos(dataset, task, split, root, domain):
         path = paths.feature_path(dataset, backbone, episode.id, view, root)
         array = read_features(path, backbone)
@@ -93,21 +97,38 @@ def split_segments(dataset: str, task: str, split: str, backbone: str,
                              f"{len(truth[MISTAKE])}")
         features.append(array.mean(axis=0))
         truths.append(truth)
-    return Segments(np.concatenate(features).astype(np.float64), stack_truth(truths))
+        labels.append(episode.label)
+    videos = np.concatenate([np.full(len(t[MISTAKE]), k) for k, t in enumerate(truths)])
+    return Segments(np.concatenate(features).astype(np.float64), stack_truth(truths), videos,
+                    np.asarray(labels))
 
 
 def probe(train: Segments, test: Segments, target: str) -> dict[str, float]:
     """Fit a linear probe of ``target`` on ``train``, score it on ``test``: segment AP,
-    ROC-AUC and the share of positive test segments (AP's chance level)."""
+    ROC-AUC and the share of positive test segments (AP's chance level); for the mistake,
+    when ``test`` knows its videos, the video ROC-AUC of each video's highest segment score
+    (``nan`` otherwise)."""
     y_train, y_test = train.truth[target], test.truth[target]
     positives = float(y_test.mean())
     if len(set(y_train)) < 2 or len(set(y_test)) < 2:
-        return {"ap": np.nan, "roc_auc": np.nan, "positives": positives}
+        return {"ap": np.nan, "roc_auc": np.nan, "video_roc_auc": np.nan, "positives": positives}
     model = make_pipeline(StandardScaler(), LogisticRegression(C=PROBE_C, max_iter=2000))
     model.fit(train.features, y_train)
     scores = model.predict_proba(test.features)[:, 1]
     return {"ap": float(average_precision_score(y_test, scores)),
-            "roc_auc": float(roc_auc_score(y_test, scores)), "positives": positives}
+            "roc_auc": float(roc_auc_score(y_test, scores)),
+            "video_roc_auc": video_read_out(test, scores) if target == MISTAKE else np.nan,
+            "positives": positives}
+
+
+def video_read_out(segments: Segments, scores: np.ndarray) -> float:
+    """The video ROC-AUC of each video's highest segment score; ``nan`` without the videos
+    or with one class of video."""
+    if segments.videos is None or len(set(segments.video_labels)) < 2:
+        return np.nan
+    highest = np.full(len(segments.video_labels), -np.inf)
+    np.maximum.at(highest, segments.videos, scores)
+    return float(roc_auc_score(segments.video_labels, highest))
 
 
 def probe_rungs(dataset: str, tasks, backbone: str, root: str | os.PathLike | None = None,
