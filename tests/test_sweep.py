@@ -87,16 +87,19 @@ def test_video_metrics_by_hand():
     assert found["video_roc_auc"] == pytest.approx(1.0)
 
 
-def test_a_finished_sweep_is_read_back(swept, monkeypatch):
-    root, table = swept
-
+def sweep_again_without_training(monkeypatch, root, out):
+    """The swept grid run again over ``out``, with training made an error."""
     def must_not_train(*args, **kwargs):
         raise AssertionError("a finished run was trained again")
 
     monkeypatch.setattr(engine, "train", must_not_train)
-    again = sweep("synth", ["mutex"], {"lr": [1e-3, 1e-2]}, [0, 1], out=root / "sw",
-                  profile="tiny", data_root=root, progress=False, **OPTIONS)
-    pd.testing.assert_frame_equal(again, table)
+    return sweep("synth", ["mutex"], {"lr": [1e-3, 1e-2]}, [0, 1], out=out, profile="tiny",
+                 data_root=root, progress=False, **OPTIONS)
+
+
+def test_a_finished_sweep_is_read_back(swept, monkeypatch):
+    root, table = swept
+    pd.testing.assert_frame_equal(sweep_again_without_training(monkeypatch, root, root / "sw"), table)
 
 
 def test_a_record_of_older_code_is_scored_again_without_training(swept, tmp_path, monkeypatch):
@@ -109,14 +112,7 @@ def test_a_record_of_older_code_is_scored_again_without_training(swept, tmp_path
     record = tmp_path / "sw" / "mutex" / "timid" / "full_lr0.001" / "seed0" / "validation.json"
     old = read_json(record)
     atomic_write_json(record, old | {"rows": [r for r in old["rows"] if r["metric"] != "val_f1"]})
-
-    def must_not_train(*args, **kwargs):
-        raise AssertionError("a finished run was trained again")
-
-    monkeypatch.setattr(engine, "train", must_not_train)
-    again = sweep("synth", ["mutex"], {"lr": [1e-3, 1e-2]}, [0, 1], out=tmp_path / "sw",
-                  profile="tiny", data_root=root, progress=False, **OPTIONS)
-    pd.testing.assert_frame_equal(again, table)
+    pd.testing.assert_frame_equal(sweep_again_without_training(monkeypatch, root, tmp_path / "sw"), table)
     assert {r["metric"] for r in read_json(record)["rows"]} >= {"val_f1"}
 
 

@@ -186,11 +186,17 @@ def several_tasks_training_data(dataset: str, selection: tasksets.TaskSelection,
                         per_task[0].feature_meta, task_prompts)
 
 
+def release_benchmark(dataset: str) -> str | None:
+    """The benchmark a ``release:<benchmark>`` dataset name names; ``None`` for a generated one."""
+    return dataset[len(RELEASE_PREFIX):] if dataset.startswith(RELEASE_PREFIX) else None
+
+
 def dataset_tasks(dataset: str, root: str | os.PathLike | None = None) -> tuple[str, ...]:
     """The tasks a dataset holds: its manifest's episodes' (a release: its benchmark);
     what the task key ``all`` stands for (:mod:`timid.tasksets`)."""
-    if dataset.startswith(RELEASE_PREFIX):
-        return (dataset[len(RELEASE_PREFIX):],)
+    benchmark = release_benchmark(dataset)
+    if benchmark is not None:
+        return (benchmark,)
     return tuple(dict.fromkeys(ep.task for ep in load_manifest(dataset, root).episodes))
 
 
@@ -199,8 +205,9 @@ def test_sets(dataset: str, tasks: tuple[str, ...], backbone: str | None, by_tas
               domains: tuple[str, ...] = DOMAINS) -> dict[str, list]:
     """The test sets of either source: the release's one (``sim``), or a generated dataset's
     per domain (:func:`manifest_tests`, read through ``backbone``'s features)."""
-    if dataset.startswith(RELEASE_PREFIX):
-        return release_training_data(dataset[len(RELEASE_PREFIX):], paths.data_root(root)).tests
+    benchmark = release_benchmark(dataset)
+    if benchmark is not None:
+        return release_training_data(benchmark, paths.data_root(root)).tests
     if not backbone:
         raise TimidError(f"dataset {dataset!r}: its test videos need a feature backbone, and "
                          "the checkpoint names none")
@@ -212,13 +219,13 @@ def load_training_data(dataset: str, task: str, backbone: str, prompt_encoder: s
     """Either source: ``release:<benchmark>`` or a generated dataset's name; ``task`` is a
     task key (:mod:`timid.tasksets`: one task, several, or one held out)."""
     selection = tasksets.resolve(task, None, lambda: dataset_tasks(dataset, root))
+    benchmark = release_benchmark(dataset)
     if selection.single is None:
-        if dataset.startswith(RELEASE_PREFIX):
+        if benchmark is not None:
             raise TimidError(f"the release {dataset!r} holds one task: train it with --task "
-                             f"{dataset[len(RELEASE_PREFIX):]}, not {task!r}")
+                             f"{benchmark}, not {task!r}")
         return several_tasks_training_data(dataset, selection, backbone, prompt_encoder, root)
-    if dataset.startswith(RELEASE_PREFIX):
-        benchmark = dataset[len(RELEASE_PREFIX):]
+    if benchmark is not None:
         if benchmark != task:
             raise TimidError(f"release benchmark {benchmark!r} does not match task {task!r}")
         return release_training_data(benchmark, paths.data_root(root), seed=seed)

@@ -116,14 +116,14 @@ def load_cell(record: dict, data_root: str | os.PathLike | None = None) -> Loade
 def trained_with(cell: Cell, profile: str, options: dict[str, Any]) -> dict[str, Any]:
     """What a cell's training depends on beyond its name: the model's settings in ``profile``
     and the feature config, each after ``options`` (in JSON types, as a record holds them)."""
-    from timid.engine import model_settings
+    from timid.engine import FEATURE_OPTIONS, model_settings
     from timid.models import get_model
     from timid.profiles import get_profile
 
     run = cell.as_run(profile, options)
     settings = model_settings(get_model(cell.model), profile, run.settings)
     features = replace(get_profile(profile).features,
-                       **{k: getattr(run, k) for k in ("backbone", "prompt_encoder") if getattr(run, k)})
+                       **{k: getattr(run, k) for k in FEATURE_OPTIONS if getattr(run, k)})
     return json.loads(json.dumps({"settings": asdict(settings), "features": asdict(features)}))
 
 
