@@ -268,3 +268,64 @@ def test_the_cli_takes_resume_or_force_not_both(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["train", "--task", "mutex", "--resume", "--force", "--out", str(tmp_path)])
     assert "not allowed with argument --resume" in capsys.readouterr().err
+
+
+def state_of(checkpoint) -> dict[str, bytes]:
+    state = torch.load(checkpoint, map_location="cpu", weights_only=False)["state_dict"]
+    return {key: value.numpy().tobytes() for key, value in state.items()}
+
+
+def test_restarts_keep_the_run_most_sufficient_on_validation_and_resume(trained, tmp_path):
+    root, _ = trained
+    settings = {"epochs": 2, "restarts": 3}
+    result = train(Run("synth", "mutex", **TINY, seed=1, settings=settings),
+                   out=tmp_path / "restarts", data_root=root, progress=False)
+    record = json.loads((result.out_dir / "restarts.json").read_text())
+    readings = record["restarts"]
+    assert [r["seed"] for r in readings] == [3, 4, 5]  # seed * restarts + k
+    best = max(readings, key=lambda r: (r["val_sufficiency"], r["val_video_auc"], -r["restart"]))
+    assert record["chosen"] == best["restart"]
+    kept = result.out_dir / best["checkpoint"]
+    assert state_of(result.best_checkpoint) == state_of(kept)
+    # restart k is the plain run of its seed
+    plain = train(Run("synth", "mutex", **TINY, seed=4, settings={"epochs": 2}),
+                  out=tmp_path / "seed4", data_root=root, progress=False)
+    assert state_of(result.out_dir / "restarts" / "1" / "checkpoints" / "best.ckpt") == \
+        state_of(plain.best_checkpoint)
+    # a finished restart is read back, not trained again
+    (result.out_dir / "metrics.json").unlink()
+    (result.out_dir / "restarts.json").unlink()
+    again = train(Run("synth", "mutex", **TINY, seed=1, settings=settings),
+                  out=tmp_path / "restarts", data_root=root, progress=False, existing="resume")
+    assert again.train_seconds == 0 and json.loads(
+        (result.out_dir / "restarts.json").read_text()) == record
+    def scores(metrics):
+        return {d: {k: v for k, v in m.items() if k != "inference_seconds"} for d, m in metrics.items()}
+    assert scores(again.metrics) == scores(result.metrics)
+
+
+def test_restarts_must_be_at_least_one(trained, tmp_path):
+    root, _ = trained
+    with pytest.raises(ValueError, match="restarts must be at least 1"):
+        train(Run("synth", "mutex", **TINY, settings={"restarts": 0}), out=tmp_path / "r0",
+              data_root=root, progress=False)
+    with pytest.raises(ValueError, match=r"max_restarts must be at least restarts \(3\)"):
+        train(Run("synth", "mutex", **TINY, settings={"restarts": 3, "max_restarts": 2}),
+              out=tmp_path / "r2", data_root=root, progress=False)
+
+
+@pytest.mark.parametrize("readings, count, chosen", [([0.6], 1, 0), ([0.0, 0.2, 0.9], 3, 2),
+                                                     ([0.1, 0.4, 0.3], 3, 1)])
+def test_more_restarts_only_while_none_is_sufficient(trained, tmp_path, monkeypatch, readings,
+                                                     count, chosen):
+    import timid.evidence
+
+    root, _ = trained
+    given = iter(readings)
+    monkeypatch.setattr(timid.evidence, "evidence_sufficiency", lambda *args: next(given))
+    result = train(Run("synth", "mutex", **TINY, seed=2,
+                       settings={"epochs": 1, "restarts": 1, "max_restarts": 3}),
+                   out=tmp_path / "more", data_root=root, progress=False, test=False)
+    record = json.loads((result.out_dir / "restarts.json").read_text())
+    assert [r["seed"] for r in record["restarts"]] == [6, 7, 8][:count]  # seed * 3 + k
+    assert record["chosen"] == chosen

@@ -105,10 +105,13 @@ def test_best_of_picks_by_validation_sufficiency_in_every_set_of_seeds():
 def test_the_losses_compared_are_the_papers_and_two_single_changes():
     from timid.models.timid.config import Recipe
 
-    assert stability.LOSSES["paper"] == {}
+    paper = stability.LOSSES["paper"]
+    assert paper == stability.STUDIED
+    assert (paper["contrastive_weight"], paper["sparsity_weight"], paper["restarts"]) == (1.0, 0.0, 1)
     for overrides in stability.LOSSES.values():
         Recipe(**overrides)  # each names recipe fields
-        assert len(overrides) <= 1
+        assert len({k for k in overrides if overrides[k] != paper[k]}) <= 1
+    assert stability.RECIPE == {"profile": {}}  # --recipe: the profile's own, untouched
 
 
 def test_the_table_trains_every_loss_on_perfect_perception_and_real_features(tiny_site, tmp_path):

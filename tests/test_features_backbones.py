@@ -23,9 +23,9 @@ def moving_video(tmp_path_factory):
     return write_video(tmp_path_factory.mktemp("v") / "moving.mp4", 40)
 
 
-def test_registry_names_the_five_backbones():
+def test_registry_names_the_six_backbones():
     assert set(backbone_classes()) == {"efficientnet_lite0", "efficientnet_lite0_grid", "videomae",
-                                       "clip_vision", "trace"}
+                                       "clip_vision", "trace", "propositions"}
     with pytest.raises(TimidError, match="unknown backbone"):
         get_backbone("resnet")
 

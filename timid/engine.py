@@ -16,6 +16,7 @@ the inference time of the whole test set; :func:`predict` scores a video file.
 from __future__ import annotations
 
 import os
+import shutil
 import time
 from contextlib import nullcontext
 from dataclasses import dataclass, field, fields, replace
@@ -41,10 +42,10 @@ from timid.data import (
 from timid.devices import CPU, Hardware
 from timid.domains import TEST_DOMAINS
 from timid.errors import TimidError
-from timid.io import atomic_write_json, read_json
+from timid.io import atomic_path, atomic_write_json, read_json
 from timid.locks import exclusive, run_lock
 from timid.manifest import DOMAINS as MANIFEST_DOMAINS
-from timid.metrics import VideoScores, evaluate_scores, segments_to_frames
+from timid.metrics import VideoScores, evaluate_scores, segments_to_frames, video_metrics
 from timid.models import get_model, get_spec
 from timid.models.base import CHECKPOINT_KEY, MistakeModel
 from timid.predict import DEFAULT_THRESHOLD, Prediction, mistake_intervals, video_fps, video_item
@@ -212,10 +213,40 @@ def _fit(cls, settings, run: Run, run_dir: Path, out_dir: Path, data: TrainingDa
          hardware: Hardware, progress: bool, test: bool,
          trained_as: str | os.PathLike | None = None) -> TrainResult:
     """Fit in ``run_dir`` (``out_dir`` itself, or its replacement being built) and test."""
-    last = run_dir / "checkpoints" / "last.ckpt"
     check_splits(data, features=cls.inputs == "features", test=test)
-    L.seed_everything(run.seed, workers=True, verbose=False)
     learn = training_items(cls, run.variant, data)
+    restarts = getattr(settings, "most_restarts", 1)
+    if restarts > 1 and trained_as is None and cls.variant_learning_type(run.variant) != "zero_shot":
+        if hardware.devices > 1:
+            raise TimidError("restarts > 1 trains its restarts one after another in one "
+                             "process: not with --devices > 1")
+        best, seconds = _fit_restarts(cls, settings, run, run_dir, learn, data,
+                                      hardware=hardware, progress=progress)
+        global_zero = True
+    else:
+        best, seconds, global_zero = _fit_once(cls, settings, run, run.seed, run_dir, learn,
+                                               hardware=hardware, progress=progress,
+                                               trained_as=trained_as)
+    final = out_dir / best.relative_to(run_dir)  # where it stays once a replacement is in place
+    if global_zero:
+        store_validation_alarm(best, data.val)
+    if not global_zero or not test:
+        return TrainResult(out_dir, final, train_seconds=seconds)
+    metrics, scored = evaluate_tests(load(best), data.tests)
+    save_test_scores(run_dir / TEST_SCORES, scored)
+    atomic_write_json(run_dir / "metrics.json", {  # the checkpoint relative to the run folder
+        "checkpoint": str(best.relative_to(run_dir)), "model": run.model, "variant": run.variant,
+        "task": run.task, "dataset": run.dataset, "seed": run.seed, "test": metrics, "train_seconds": seconds})
+    return TrainResult(out_dir, final, metrics, train_seconds=seconds)
+
+
+def _fit_once(cls, settings, run: Run, seed: int, run_dir: Path, learn: TrainingData, *,
+              hardware: Hardware, progress: bool,
+              trained_as: str | os.PathLike | None = None) -> tuple[Path, float, bool]:
+    """One fit with ``seed`` in ``run_dir``: its kept checkpoint, the fit's seconds and whether
+    this process is the global rank zero."""
+    last = run_dir / "checkpoints" / "last.ckpt"
+    L.seed_everything(seed, workers=True, verbose=False)
     module = cls.from_data(learn, settings, run.variant)
     checkpoints, exact = checkpoint_callbacks(module, run_dir)
     loader = module.loader_arguments()
@@ -238,18 +269,57 @@ def _fit(cls, settings, run: Run, run_dir: Path, out_dir: Path, data: TrainingDa
             start = time.perf_counter()
             trainer.fit(module, datamodule=datamodule, ckpt_path=last if last.exists() else None)
             seconds = round(time.perf_counter() - start, 2)
-    best = Path(checkpoints.best_model_path or last)
-    final = out_dir / best.relative_to(run_dir)  # where it stays once a replacement is in place
-    if trainer.is_global_zero:
-        store_validation_alarm(best, data.val)
-    if not trainer.is_global_zero or not test:
-        return TrainResult(out_dir, final, train_seconds=seconds)
-    metrics, scored = evaluate_tests(load(best), data.tests)
-    save_test_scores(run_dir / TEST_SCORES, scored)
-    atomic_write_json(run_dir / "metrics.json", {  # the checkpoint relative to the run folder
-        "checkpoint": str(best.relative_to(run_dir)), "model": run.model, "variant": run.variant,
-        "task": run.task, "dataset": run.dataset, "seed": run.seed, "test": metrics, "train_seconds": seconds})
-    return TrainResult(out_dir, final, metrics, train_seconds=seconds)
+    return Path(checkpoints.best_model_path or last), seconds, trainer.is_global_zero
+
+
+RESTARTS = "restarts.json"  # beside metrics.json: every restart's validation reading
+SUFFICIENT = 0.5  # a restart is enough when its evidence holds for half the validation mistakes
+
+
+def _fit_restarts(cls, settings, run: Run, run_dir: Path, learn: TrainingData,
+                  data: TrainingData, *, hardware: Hardware, progress: bool) -> tuple[Path, float]:
+    """``settings.restarts`` fits, and more up to ``settings.most_restarts`` while none is
+    :data:`SUFFICIENT`; restart ``k`` trains with seed ``run.seed * most_restarts + k`` in
+    ``<run_dir>/restarts/<k>``. The kept one is the most sufficient on validation
+    (:func:`timid.evidence.evidence_sufficiency`, video labels only), ties to the higher
+    validation video ROC-AUC, then to the earlier restart. Its checkpoints are copied to
+    ``<run_dir>/checkpoints``; ``restarts.json`` records every restart. A finished restart
+    (its ``kept.json`` there) is read back, an unfinished one resumes."""
+    from timid.evidence import evidence_sufficiency
+
+    def most_sufficient(readings):
+        return max(readings, key=lambda r: (r["val_sufficiency"], r["val_video_auc"], -r["restart"]))
+
+    videos = [LoadedVideo.of(item) for item in data.val]
+    readings, seconds = [], 0.0
+    for k in range(settings.most_restarts):
+        if k >= settings.restarts and most_sufficient(readings)["val_sufficiency"] >= SUFFICIENT:
+            break
+        folder = run_dir / "restarts" / str(k)
+        kept = folder / "kept.json"
+        if kept.is_file():
+            readings.append(read_json(kept))
+            continue
+        seed = run.seed * settings.most_restarts + k
+        best, took, _ = _fit_once(cls, settings, run, seed, folder, learn,
+                                  hardware=hardware, progress=progress)
+        module = load(best)
+        scores, _ = score_items(module, videos)
+        reading = {"restart": k, "seed": seed, "checkpoint": str(best.relative_to(run_dir)),
+                   "val_sufficiency": evidence_sufficiency(
+                       module, videos, [v.probabilities for v in scores]),
+                   "val_video_auc": video_metrics(scores)["video_roc_auc"], "train_seconds": took}
+        atomic_write_json(kept, reading)
+        readings.append(reading)
+        seconds += took
+    chosen = most_sufficient(readings)
+    source = run_dir / chosen["checkpoint"]
+    checkpoints = run_dir / "checkpoints"
+    for name in (source.name, "last.ckpt"):
+        with atomic_path(checkpoints / name) as part:
+            shutil.copyfile(source.parent / name, part)
+    atomic_write_json(run_dir / RESTARTS, {"chosen": chosen["restart"], "restarts": readings})
+    return checkpoints / source.name, round(seconds, 2)
 
 
 def store_validation_alarm(best: Path, validation: list) -> None:

@@ -76,27 +76,24 @@ PROFILES: dict[str, Profile] = {
         # 24 shifted-domain test executions per task (12 a class), so that the sim-to-real test
         # rests on as many executions as the simulated one.
         dataset=DatasetConfig(image_size=160, shifted_per_task=24),
-        # The feature sweep (book/tables/features_default.csv, validation split only: python -m
-        # timid.experiments.pooling) finds EfficientNet-Lite0's stride-16 map on a 5 x 5 grid
-        # (backbone efficientnet_lite0_grid) the best candidate by its weakest perception probe
-        # and the global head average (this backbone) behind on "both at once"; but TIMID on the
-        # grid's 2800 dimensions overfits: with the recipe below (3 seeds, validation segment
-        # F1, book/tables/sweep_grid_default.csv) mutex 20.3 +- 20.0 and ordering 19.3 +- 12.1
-        # against 36.0 +- 7.5 and 25.1 +- 15.7 on this backbone (book/tables/sweep_default.csv),
-        # so the default keeps the global features until a model rung on the grid beats them.
-        features=FeatureConfig(input_size=160),
-        # Chosen on validation only: `timid sweep --tasks mutex ordering --variants full --grid
-        # lr=5e-5,2e-4 dropout=0.2,0.5 sparsity_weight=0,1 select=auc --seeds 0 1 2` on the
-        # default dataset (book/tables/sweep_default.csv), ranked by the validation split's
-        # segment F1 (video ROC-AUC and BCE cannot tell a run that finds the mistake from one
-        # that flags whole mistake videos, chapter 09): lr 5e-5 and dropout 0.2 (the release's)
-        # have the best mean over both tasks, 30.6 (mutex 36.0 +- 7.5, its best; ordering
-        # 25.1 +- 15.7), against 27.6 and 27.5 for lr 2e-4 (ordering's best, 32.2 +- 9.0, at
-        # dropout 0.5) and 23.3 for the previous choice (lr 5e-5, dropout 0.5); every
-        # difference is within the seeds' spread. The sparsity prior (sparsity_weight 1),
-        # which localises most runs on perfect perception (chapter 09), loses on these
-        # features at every point (validation F1 1.5-16.8), so the loss stays the paper's.
-        train=TIMIDSettings(),
+        # Perception: EfficientNet-Lite0's stride-16 map on a 5 x 5 grid, the best of the
+        # poolings swept on the validation split (book/tables/features_default.csv, python -m
+        # timid.experiments.pooling), read by linear probes of the task's propositions fitted
+        # on the train split with the simulator's scene state, never the mistake labels
+        # (backbone propositions, timid.features.propositions). TIMID on the grid's 2800
+        # dimensions overfits (book/tables/sweep_grid_default.csv: validation F1 20.3 +- 20.0
+        # mutex, 19.3 +- 12.1 ordering), on the pooled head it hardly finds the mistake (36.0 +-
+        # 7.5 and 25.1 +- 15.7, book/tables/sweep_default.csv); on the probes it localises it.
+        features=FeatureConfig(input_size=160, backbone="propositions"),
+        # Chosen on validation only, on these features (book/tables/sweep_propositions_default.csv:
+        # lr 5e-5, 2e-4, 1e-3 x contrastive weight 1, 0, five seeds, validation segment F1 of the
+        # checkpoint of best validation video ROC-AUC): with one training a run the seeds land
+        # localised or misplaced (F1 65.2 +- 34.8 mutex, 19.3 +- 31.6 ordering at lr 1e-3 without
+        # the contrastive term); keeping the most sufficient of three trainings on validation
+        # (restarts, timid.evidence: video labels only), read off the same runs, gives 81.0 +-
+        # 1.6 and 48.8 +- 34.6, the best mean over both tasks (64.9; the paper's loss at best
+        # 34.9). So: lr 1e-3, no contrastive term, three restarts a run.
+        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=3, max_restarts=6),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
         # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2
         # cores), wall s (CPU s): 70 episodes at 10 fps: generation 266 (456), 3.8 s an episode,

@@ -23,7 +23,6 @@ what a camera gives. Every run is read three ways:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import itertools
 import os
 from pathlib import Path
@@ -31,17 +30,22 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from timid.evidence import FLAGGED, evidence_sufficiency
 from timid.metrics import VideoScores, evaluate_scores, video_metrics
 
 PERFECT = "trace"  # the backbone of perfect perception
+#: The study's recipe, the default profile's before the propositions features: lr 5e-5, one
+#: training a run (``restarts`` 1).
+STUDIED = {"lr": 5e-5, "contrastive_weight": 1.0, "sparsity_weight": 0.0, "restarts": 1}
 #: The losses compared: the paper's, without its contrastive term, and the paper's plus a
 #: sparsity prior on the mistake videos' segment probabilities (Sultani et al., 2018).
 LOSSES: dict[str, dict[str, float]] = {
-    "paper": {},
-    "no_contrastive": {"contrastive_weight": 0.0},
-    "sparsity": {"sparsity_weight": 1.0},
+    "paper": STUDIED,
+    "no_contrastive": STUDIED | {"contrastive_weight": 0.0},
+    "sparsity": STUDIED | {"sparsity_weight": 1.0},
 }
-FLAGGED = 0.5  # a segment is flagged at or above this probability
+#: ``--recipe``: the profile's own recipe as it is (its ``restarts`` included)
+RECIPE = {"profile": {}}
 HIT_AT_LEAST = 0.5  # a run flags at least half of the mistake segments ...
 SPILL_AT_MOST = 0.2  # ... and at most a fifth of the other segments of mistake videos
 
@@ -60,25 +64,6 @@ def localisation(videos: list[VideoScores]) -> dict[str, float]:
         raise ValueError("no mistake video to read the localisation of")
     return {"hit": float(np.concatenate(mistake).mean()),
             "spill": float(np.concatenate(other).mean())}
-
-
-def evidence_sufficiency(module, videos: list, probabilities: list[np.ndarray]) -> float:
-    """The share of the mistake videos (by their video label) whose flagged segments, played
-    alone in their order, are still scored a mistake (some segment at or above
-    :data:`FLAGGED`); a video with nothing flagged counts as not sufficient. ``videos`` are
-    loaded items (:class:`timid.data.LoadedVideo`), ``probabilities`` their segment scores."""
-    read = []
-    for video, scores in zip(videos, probabilities):
-        if not video.label:
-            continue
-        kept = np.flatnonzero(np.asarray(scores) >= FLAGGED)
-        features = video.features
-        clip = features[:, kept] if features.ndim == 3 else features[kept]
-        read.append(bool(len(kept)) and bool(
-            module.score_video(dataclasses.replace(video, features=clip)).max() >= FLAGGED))
-    if not read:
-        raise ValueError("no mistake video to read the evidence of")
-    return float(np.mean(read))
 
 
 def failure_mode(hit: float, spill: float) -> str:
@@ -118,9 +103,10 @@ def backbones(profile: str) -> tuple[str, ...]:
 
 def stability_table(profile: str, seeds: int, runs: str | os.PathLike,
                     data_root: str | os.PathLike | None = None, jobs: int | None = None,
-                    on: tuple[str, ...] | None = None) -> pd.DataFrame:
+                    on: tuple[str, ...] | None = None,
+                    losses: dict[str, dict[str, float]] = LOSSES) -> pd.DataFrame:
     """Train (or read back) TIMID for every backbone of ``on`` (default :func:`backbones`),
-    loss, task and seed; one row a run."""
+    loss of ``losses``, task and seed; one row a run."""
     from timid.experiments.grid import grid, run_records
     from timid.profiles import get_profile
 
@@ -128,7 +114,7 @@ def stability_table(profile: str, seeds: int, runs: str | os.PathLike,
     cells = grid([profile], [("timid", "full")], tasks, range(seeds))
     rows = []
     for backbone in on or backbones(profile):
-        for loss, overrides in LOSSES.items():
+        for loss, overrides in losses.items():
             records = run_records(cells, Path(runs) / backbone / loss, profile, data_root,
                                   {"backbone": backbone, **overrides}, jobs=jobs)
             rows += [{"backbone": backbone, "loss": loss, **run_row(record, data_root)}
@@ -202,13 +188,18 @@ def main(argv=None) -> None:
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--on", nargs="+", default=None, metavar="BACKBONE",
                         help="the backbones to train on (default: the trace, then the profile's)")
+    parser.add_argument("--recipe", action="store_true",
+                        help="train the profile's own recipe instead of the study's losses "
+                             "(table recipe_<profile>.csv)")
     parser.add_argument("--out", default=None, help="the table's file (default: book/tables/"
                                                     "stability_<profile>.csv)")
     args = parser.parse_args(argv)
-    runs = paths.data_root(args.data_root) / "runs" / "stability"
+    study = "recipe" if args.recipe else "stability"
+    runs = paths.data_root(args.data_root) / "runs" / study
     table = stability_table(args.profile, args.seeds, runs, args.data_root, args.jobs,
-                            tuple(args.on) if args.on else None)
-    out = Path(args.out) if args.out else paths.REPO_ROOT / "book" / "tables" / f"stability_{args.profile}.csv"
+                            tuple(args.on) if args.on else None,
+                            RECIPE if args.recipe else LOSSES)
+    out = Path(args.out) if args.out else paths.REPO_ROOT / "book" / "tables" / f"{study}_{args.profile}.csv"
     atomic_write_text(out, table.to_csv(index=False))
     print(table.to_string(index=False))
     print(summary(table).to_string(index=False))

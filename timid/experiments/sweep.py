@@ -10,7 +10,7 @@ runs at once in their own processes. Both kept checkpoints of a run (``best``, t
   calibration), and ``val_auc``, the video-level ROC-AUC;
 * ``val_sufficiency``, also from video labels: the share of mistake videos whose flagged
   segments alone still read as a mistake
-  (:func:`timid.experiments.stability.evidence_sufficiency`; it tells a run that flags the
+  (:func:`timid.evidence.evidence_sufficiency`; it tells a run that flags the
   mistake from one that flags the segments after it);
 * ``val_f1``, the paper's segment F1 with the validation split's frame labels: what chooses a
   point (:func:`summary` ranks by its mean), because the video metrics cannot tell a run that
@@ -61,7 +61,7 @@ def validation_rows(run_dir: Path, items: list) -> list[dict[str, Any]]:
     """The validation metrics of a run's best and last checkpoints."""
     from timid.data import LoadedVideo
     from timid.engine import load, score_items
-    from timid.experiments.stability import evidence_sufficiency
+    from timid.evidence import evidence_sufficiency
     from timid.metrics import evaluate_scores, video_metrics
 
     items = [LoadedVideo.of(item) for item in items]

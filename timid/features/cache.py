@@ -116,6 +116,10 @@ def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int
     """Extract the features of every video of ``dataset``; returns a summary of the run."""
     if devices < 1:
         raise ValueError(f"devices must be >= 1, got {devices}")
+    from timid.features.propositions import fitted_config
+
+    config = fitted_config(dataset, config, root, devices=devices, progress=progress,
+                           overwrite=overwrite, accelerator=accelerator, threads=threads)
     manifest = load_manifest(dataset, root)
     paths.check_inside(paths.dataset_features_dir(dataset, root),
                        paths.features_dir(dataset, config.backbone, root),
@@ -242,8 +246,10 @@ def verify_features(dataset: str, config: FeatureConfig, root=None) -> list[Prob
     manifest's frame count and the current video, and hold finite float32 arrays
     of the size their JSON gives; prompt features of each task must be ``(2, D)``.
     """
+    from timid.features.propositions import fitted_config
+
     manifest = dataset_manifest(dataset, root)
-    request = backbone_for(config).metadata()
+    request = backbone_for(fitted_config(dataset, config, root, fit=False)).metadata()
     problems = []
     for episode in manifest.episodes:
         for view in episode.views:

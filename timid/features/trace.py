@@ -31,11 +31,21 @@ DIM = 256
 NOISE = 0.5
 
 
-def proposition_shares(propositions: list, length: int = SEGMENT_LENGTH) -> np.ndarray:
-    """``(T, 5)``: per segment, the share of its frames in which each of :data:`PROPOSITIONS`
-    holds (``propositions``: the trace's list of per-frame proposition names)."""
-    held = np.array([[all(part in frame for part in name.split("&")) for name in PROPOSITIONS]
-                     for frame in map(set, propositions)], dtype=np.float64).reshape(-1, len(PROPOSITIONS))
+def embedding(inputs: int = len(PROPOSITIONS)) -> torch.nn.Linear:
+    """The fixed random ``W`` (``inputs`` -> :data:`DIM`, entries ``N(0, 1)``, seed 0)."""
+    projection = torch.nn.Linear(inputs, DIM, bias=False)
+    generator = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        projection.weight.copy_(torch.randn(DIM, inputs, generator=generator))
+    return projection
+
+
+def proposition_shares(propositions: list, length: int = SEGMENT_LENGTH,
+                       names: tuple[str, ...] = PROPOSITIONS) -> np.ndarray:
+    """``(T, len(names))``: per segment, the share of its frames in which each of ``names``
+    holds (``a&b``: both; ``propositions``: the trace's list of per-frame proposition names)."""
+    held = np.array([[all(part in frame for part in name.split("&")) for name in names]
+                     for frame in map(set, propositions)], dtype=np.float64).reshape(-1, len(names))
     return np.stack([held[a:b].mean(axis=0) for a, b in segment_bounds(len(held), length)])
 
 
@@ -67,11 +77,7 @@ class TraceBackbone(VideoBackbone):
     pooling = f"trace-shares-embedded-{DIM}-noise-{NOISE}"
 
     def _build(self) -> torch.nn.Module:
-        projection = torch.nn.Linear(len(PROPOSITIONS), DIM, bias=False)
-        generator = torch.Generator().manual_seed(0)
-        with torch.no_grad():
-            projection.weight.copy_(torch.randn(DIM, len(PROPOSITIONS), generator=generator))
-        return projection
+        return embedding()
 
     def _weights_path(self) -> Path | None:
         return None

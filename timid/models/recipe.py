@@ -43,17 +43,33 @@ class TrainingRecipe:
 @dataclass(frozen=True, kw_only=True)
 class MILRecipe(TrainingRecipe):
     """A weakly supervised model's recipe: the checkpoint rule on validation (``select``, one
-    of :data:`SELECTIONS`) and the cosine schedule's period in epochs (``None``: ``epochs``)."""
+    of :data:`SELECTIONS`), the cosine schedule's period in epochs (``None``: ``epochs``), and
+    ``restarts``: trainings of other seeds of which the engine keeps the one whose evidence is
+    most sufficient on validation (:func:`timid.engine.train`; 1: one training), more of them,
+    up to ``max_restarts`` (``None``: ``restarts``), while none is sufficient for at least half
+    of the validation mistake videos."""
 
     select: str = "auc"
     schedule_period: int | None = None
+    restarts: int = 1
+    max_restarts: int | None = None
 
     def __post_init__(self) -> None:
         if self.select not in SELECTIONS:
             raise ValueError(f"unknown select {self.select!r} (choose from: {', '.join(SELECTIONS)})")
+        if self.restarts < 1:
+            raise ValueError(f"restarts must be at least 1, got {self.restarts}")
+        if self.max_restarts is not None and self.max_restarts < self.restarts:
+            raise ValueError(f"max_restarts must be at least restarts ({self.restarts}), "
+                             f"got {self.max_restarts}")
         if self.schedule_period is not None and self.schedule_period < 1:
             raise ValueError(f"schedule_period must be at least 1, got {self.schedule_period}")
         super().__post_init__()
+
+    @property
+    def most_restarts(self) -> int:
+        """The most trainings a run may take (:attr:`max_restarts`, else :attr:`restarts`)."""
+        return self.max_restarts or self.restarts
 
     @property
     def period(self) -> int:
