@@ -283,10 +283,12 @@ def test_restarts_keep_the_run_most_sufficient_on_validation_and_resume(trained,
     record = json.loads((result.out_dir / "restarts.json").read_text())
     readings = record["restarts"]
     assert [r["seed"] for r in readings] == [3, 4, 5]  # seed * restarts + k
-    best = max(readings, key=lambda r: (r["val_sufficiency"], r["val_video_auc"], -r["restart"]))
+    best = max(readings, key=lambda r: (r["val_sufficiency"], -r["val_flagged"], -r["restart"]))
     assert record["chosen"] == best["restart"]
     kept = result.out_dir / best["checkpoint"]
     assert state_of(result.best_checkpoint) == state_of(kept)
+    chosen_log = kept.parents[1] / "logs" / "version_0" / "metrics.csv"
+    assert (result.out_dir / "logs" / "version_0" / "metrics.csv").read_bytes() == chosen_log.read_bytes()
     # restart k is the plain run of its seed
     plain = train(Run("synth", "mutex", **TINY, seed=4, settings={"epochs": 2}),
                   out=tmp_path / "seed4", data_root=root, progress=False)
@@ -329,3 +331,29 @@ def test_more_restarts_only_while_none_is_sufficient(trained, tmp_path, monkeypa
     record = json.loads((result.out_dir / "restarts.json").read_text())
     assert [r["seed"] for r in record["restarts"]] == [6, 7, 8][:count]  # seed * 3 + k
     assert record["chosen"] == chosen
+
+
+def test_of_restarts_as_sufficient_the_one_flagging_less_is_kept(trained, tmp_path, monkeypatch):
+    import timid.evidence
+
+    root, _ = trained
+    shares = iter([0.5, 0.2, 0.3])
+    monkeypatch.setattr(timid.evidence, "evidence_sufficiency", lambda *args: 1.0)
+    monkeypatch.setattr(timid.evidence, "flagged_share", lambda *args: next(shares))
+    result = train(Run("synth", "mutex", **TINY, settings={"epochs": 1, "restarts": 3}),
+                   out=tmp_path / "concise", data_root=root, progress=False, test=False)
+    record = json.loads((result.out_dir / "restarts.json").read_text())
+    assert [r["val_flagged"] for r in record["restarts"]] == [0.5, 0.2, 0.3]
+    assert record["chosen"] == 1
+
+
+def test_flagged_share_is_the_mean_share_of_each_mistake_video_flagged():
+    from types import SimpleNamespace
+
+    from timid.evidence import flagged_share
+
+    videos = [SimpleNamespace(label=1), SimpleNamespace(label=0), SimpleNamespace(label=1)]
+    scores = [np.array([0.9, 0.1, 0.5, 0.2]), np.array([1.0, 1.0]), np.array([0.0, 0.7])]
+    assert flagged_share(videos, scores) == pytest.approx((2 / 4 + 1 / 2) / 2)
+    with pytest.raises(ValueError, match="no mistake video"):
+        flagged_share(videos[1:2], scores[1:2])

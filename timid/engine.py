@@ -281,16 +281,17 @@ def _fit_restarts(cls, settings, run: Run, run_dir: Path, learn: TrainingData,
     """``settings.restarts`` fits, and more up to ``settings.most_restarts`` while none is
     :data:`SUFFICIENT`; restart ``k`` trains with seed ``run.seed * most_restarts + k`` in
     ``<run_dir>/restarts/<k>``. The kept one is the most sufficient on validation
-    (:func:`timid.evidence.evidence_sufficiency`, video labels only), ties to the higher
-    validation video ROC-AUC, then to the earlier restart. Its checkpoints are copied to
-    ``<run_dir>/checkpoints``; ``restarts.json`` records every restart. A finished restart
-    (its ``kept.json`` there) is read back, an unfinished one resumes."""
-    from timid.evidence import evidence_sufficiency
+    (:func:`timid.evidence.evidence_sufficiency`, video labels only), ties to the one that flags
+    the smaller share of each validation mistake video (:func:`timid.evidence.flagged_share`),
+    then to the earlier restart. Its checkpoints and logs are copied to ``<run_dir>/checkpoints``
+    and ``<run_dir>/logs``, as one training leaves them; ``restarts.json`` records every
+    restart's reading. A finished restart (its ``kept.json`` there) is read again, not trained;
+    an unfinished one resumes."""
+    videos = [LoadedVideo.of(item) for item in data.val]
 
     def most_sufficient(readings):
-        return max(readings, key=lambda r: (r["val_sufficiency"], r["val_video_auc"], -r["restart"]))
+        return max(readings, key=lambda r: (r["val_sufficiency"], -r["val_flagged"], -r["restart"]))
 
-    videos = [LoadedVideo.of(item) for item in data.val]
     readings, seconds = [], 0.0
     for k in range(settings.most_restarts):
         if k >= settings.restarts and most_sufficient(readings)["val_sufficiency"] >= SUFFICIENT:
@@ -298,28 +299,38 @@ def _fit_restarts(cls, settings, run: Run, run_dir: Path, learn: TrainingData,
         folder = run_dir / "restarts" / str(k)
         kept = folder / "kept.json"
         if kept.is_file():
-            readings.append(read_json(kept))
-            continue
-        seed = run.seed * settings.most_restarts + k
-        best, took, _ = _fit_once(cls, settings, run, seed, folder, learn,
-                                  hardware=hardware, progress=progress)
-        module = load(best)
-        scores, _ = score_items(module, videos)
-        reading = {"restart": k, "seed": seed, "checkpoint": str(best.relative_to(run_dir)),
-                   "val_sufficiency": evidence_sufficiency(
-                       module, videos, [v.probabilities for v in scores]),
-                   "val_video_auc": video_metrics(scores)["video_roc_auc"], "train_seconds": took}
-        atomic_write_json(kept, reading)
-        readings.append(reading)
-        seconds += took
+            fitted = read_json(kept)
+        else:
+            seed = run.seed * settings.most_restarts + k
+            best, took, _ = _fit_once(cls, settings, run, seed, folder, learn,
+                                      hardware=hardware, progress=progress)
+            fitted = {"restart": k, "seed": seed, "checkpoint": str(best.relative_to(run_dir)),
+                      "train_seconds": took}
+            atomic_write_json(kept, fitted)
+            seconds += took
+        readings.append(fitted | _evidence_reading(load(run_dir / fitted["checkpoint"]), videos))
     chosen = most_sufficient(readings)
     source = run_dir / chosen["checkpoint"]
     checkpoints = run_dir / "checkpoints"
     for name in (source.name, "last.ckpt"):
         with atomic_path(checkpoints / name) as part:
             shutil.copyfile(source.parent / name, part)
+    logs = source.parents[1] / "logs"  # <run_dir>/restarts/<k>/logs: the kept training's curves
+    shutil.rmtree(run_dir / "logs", ignore_errors=True)
+    shutil.copytree(logs, run_dir / "logs")
     atomic_write_json(run_dir / RESTARTS, {"chosen": chosen["restart"], "restarts": readings})
     return checkpoints / source.name, round(seconds, 2)
+
+
+def _evidence_reading(module: MistakeModel, videos: list) -> dict[str, float]:
+    """What the restarts choose by, on the validation videos (video labels only)."""
+    from timid.evidence import evidence_sufficiency, flagged_share
+
+    scores, _ = score_items(module, videos)
+    probabilities = [v.probabilities for v in scores]
+    return {"val_sufficiency": evidence_sufficiency(module, videos, probabilities),
+            "val_flagged": flagged_share(videos, probabilities),
+            "val_video_auc": video_metrics(scores)["video_roc_auc"]}
 
 
 def store_validation_alarm(best: Path, validation: list) -> None:

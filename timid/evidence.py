@@ -5,7 +5,8 @@ segments after them (a temporal model that remembers the mistake can blame any l
 moment: the video label cannot tell the two apart). Playing the flagged segments alone can:
 :func:`evidence_sufficiency` is the share of the mistake videos (by their video label) whose
 flagged segments, played alone in their order, are still scored a mistake. It needs no frame
-label, so training may choose by it (``restarts``, :func:`timid.engine.train`).
+label, so training may choose by it (``restarts``, :func:`timid.engine.train`), and among runs
+as sufficient, by the smaller share of each mistake video they flag (:func:`flagged_share`).
 """
 
 from __future__ import annotations
@@ -34,3 +35,14 @@ def evidence_sufficiency(module, videos: list, probabilities: list[np.ndarray]) 
     if not read:
         raise ValueError("no mistake video to read the evidence of")
     return float(np.mean(read))
+
+
+def flagged_share(videos: list, probabilities: list[np.ndarray]) -> float:
+    """The mean share of a mistake video's segments flagged (at or above :data:`FLAGGED`): of
+    two runs whose evidence is as sufficient, the one that blames less of each video says more
+    precisely when the mistake is (video labels only)."""
+    shares = [float(np.mean(np.asarray(scores) >= FLAGGED))
+              for video, scores in zip(videos, probabilities) if video.label]
+    if not shares:
+        raise ValueError("no mistake video to read the evidence of")
+    return float(np.mean(shares))

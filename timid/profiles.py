@@ -92,7 +92,11 @@ PROFILES: dict[str, Profile] = {
         # the contrastive term); keeping the most sufficient of three trainings on validation
         # (restarts, timid.evidence: video labels only), read off the same runs, gives 81.0 +-
         # 1.6 and 48.8 +- 34.6, the best mean over both tasks (64.9; the paper's loss at best
-        # 34.9). So: lr 1e-3, no contrastive term, three restarts a run.
+        # 34.9). So: lr 1e-3, no contrastive term, three restarts a run, and up to six while
+        # none is sufficient for half the validation mistake videos (with three only, two of
+        # 20 runs, ordering on these features and on the trace, kept one of validation
+        # sufficiency 0.13 and 0.07 and validation F1 0.09 and 0.02: misplaced, and the
+        # validation split said so; book/tables/recipe_default.csv is with up to six).
         train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=3, max_restarts=6),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
         # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2
