@@ -69,6 +69,10 @@ def test_pixels_give_what_the_cached_grid_gives(extracted):
     direct = backbone.extract_video(paths.video_path("unit", episode.id, "side_a", root))
     cached = read_features(paths.feature_path("unit", "propositions", episode.id, "side_a", root))
     np.testing.assert_allclose(direct, cached[0], rtol=1e-3, atol=1e-3)
+    # the monitor's way: frames embedded one by one, a segment pooled outside inference mode
+    frames = np.zeros((2, 64, 64, 3), dtype=np.uint8)
+    vector = backbone.pool_segment(backbone.embed_images(frames))  # (crops, frames, 2800) -> (crops, D)
+    assert vector.numpy().shape == (1, DIM)
 
 
 def test_the_head_is_refitted_only_when_the_train_truth_changes(tmp_path):

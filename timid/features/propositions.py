@@ -218,7 +218,7 @@ class PropositionBackbone(EfficientNetLite0GridBackbone):
             raise TimidError(f"{self.weights}: the head was fitted on grid features made with "
                              f"{fitted}, not {asked}")
         network = super()._build()
-        self.head = _Head(probes).eval().to(self.device)
+        self.head = _Head(probes).eval().requires_grad_(False).to(self.device)
         return network
 
     @property
