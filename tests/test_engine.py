@@ -357,3 +357,12 @@ def test_flagged_share_is_the_mean_share_of_each_mistake_video_flagged():
     assert flagged_share(videos, scores) == pytest.approx((2 / 4 + 1 / 2) / 2)
     with pytest.raises(ValueError, match="no mistake video"):
         flagged_share(videos[1:2], scores[1:2])
+
+
+def test_a_release_variant_trains_once_whatever_the_profile_s_restarts(trained, tmp_path):
+    root, _ = trained
+    result = train(Run("synth", "mutex", **TINY, variant="release",
+                       settings={"epochs": 1, "restarts": 3}),
+                   out=tmp_path / "release", data_root=root, progress=False, test=False)
+    assert not (result.out_dir / "restarts").exists()
+    assert result.best_checkpoint == result.out_dir / "checkpoints" / "best.ckpt"

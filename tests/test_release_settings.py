@@ -96,10 +96,11 @@ def test_on_the_bridge_benchmark_the_release_variants_take_its_settings(task):
     pel4vad = build(PEL4VADModule, "release", task)
     assert (pel4vad.config.bias, pel4vad.config.window, pel4vad.recipe.alignment_weight) == \
         (0.1, 8, 1.2)
-    full = build(TIMIDModule, "full", task)
-    assert (full.config.beta, full.recipe.contrastive_weight) == (0.2, 1.0)
+    full = build(TIMIDModule, "full", task)  # the profile's own recipe, Bridge or not
+    profile = get_profile("default").train
+    assert (full.config.beta, full.recipe.contrastive_weight) == (0.2, profile.contrastive_weight)
     mutex = build(TIMIDModule, "release", "mutex")
-    assert (mutex.config.beta, mutex.recipe.contrastive_weight) == (0.2, 1.0)
+    assert (mutex.config.beta, mutex.recipe.contrastive_weight, mutex.recipe.restarts) == (0.2, 1.0, 1)
 
 
 def test_timid_fuses_crops_by_the_sigmoid_of_their_mean_logit():

@@ -215,12 +215,14 @@ def _fit(cls, settings, run: Run, run_dir: Path, out_dir: Path, data: TrainingDa
     """Fit in ``run_dir`` (``out_dir`` itself, or its replacement being built) and test."""
     check_splits(data, features=cls.inputs == "features", test=test)
     learn = training_items(cls, run.variant, data)
-    restarts = getattr(settings, "most_restarts", 1)
+    # the variant's own recipe says how many trainings (a release variant trains once)
+    recipe = cls.from_data(learn, settings, run.variant).recipe
+    restarts = getattr(recipe, "most_restarts", 1)
     if restarts > 1 and trained_as is None and cls.variant_learning_type(run.variant) != "zero_shot":
         if hardware.devices > 1:
             raise TimidError("restarts > 1 trains its restarts one after another in one "
                              "process: not with --devices > 1")
-        best, seconds = _fit_restarts(cls, settings, run, run_dir, learn, data,
+        best, seconds = _fit_restarts(cls, settings, recipe, run, run_dir, learn, data,
                                       hardware=hardware, progress=progress)
         global_zero = True
     else:
@@ -276,9 +278,9 @@ RESTARTS = "restarts.json"  # beside metrics.json: every restart's validation re
 SUFFICIENT = 0.5  # a restart is enough when its evidence holds for half the validation mistakes
 
 
-def _fit_restarts(cls, settings, run: Run, run_dir: Path, learn: TrainingData,
+def _fit_restarts(cls, settings, recipe, run: Run, run_dir: Path, learn: TrainingData,
                   data: TrainingData, *, hardware: Hardware, progress: bool) -> tuple[Path, float]:
-    """``settings.restarts`` fits, and more up to ``settings.most_restarts`` while none is
+    """``recipe.restarts`` fits, and more up to ``recipe.most_restarts`` while none is
     :data:`SUFFICIENT`; restart ``k`` trains with seed ``run.seed * most_restarts + k`` in
     ``<run_dir>/restarts/<k>``. The kept one is the most sufficient on validation
     (:func:`timid.evidence.evidence_sufficiency`, video labels only), ties to the one that flags
@@ -293,15 +295,15 @@ def _fit_restarts(cls, settings, run: Run, run_dir: Path, learn: TrainingData,
         return max(readings, key=lambda r: (r["val_sufficiency"], -r["val_flagged"], -r["restart"]))
 
     readings, seconds = [], 0.0
-    for k in range(settings.most_restarts):
-        if k >= settings.restarts and most_sufficient(readings)["val_sufficiency"] >= SUFFICIENT:
+    for k in range(recipe.most_restarts):
+        if k >= recipe.restarts and most_sufficient(readings)["val_sufficiency"] >= SUFFICIENT:
             break
         folder = run_dir / "restarts" / str(k)
         kept = folder / "kept.json"
         if kept.is_file():
             fitted = read_json(kept)
         else:
-            seed = run.seed * settings.most_restarts + k
+            seed = run.seed * recipe.most_restarts + k
             best, took, _ = _fit_once(cls, settings, run, seed, folder, learn,
                                       hardware=hardware, progress=progress)
             fitted = {"restart": k, "seed": seed, "checkpoint": str(best.relative_to(run_dir)),
