@@ -216,7 +216,7 @@ def _fit(cls, settings, run: Run, run_dir: Path, out_dir: Path, data: TrainingDa
     check_splits(data, features=cls.inputs == "features", test=test)
     learn = training_items(cls, run.variant, data)
     # the variant's own recipe says how many trainings (a release variant trains once)
-    recipe = cls.from_data(learn, settings, run.variant).recipe
+    recipe = cls.training_recipe(settings, run.variant, learn.task)
     restarts = getattr(recipe, "most_restarts", 1)
     if restarts > 1 and trained_as is None and cls.variant_learning_type(run.variant) != "zero_shot":
         if hardware.devices > 1:

@@ -60,6 +60,15 @@ class VideoBackbone(ABC):
         if self.channels_last:
             self.model = self.model.to(memory_format=torch.channels_last)
 
+    @classmethod
+    def fitted_config(cls, dataset: str, config, root=None, *, fit: bool = True,
+                      **extract_options):
+        """``config`` (a :class:`~timid.features.config.FeatureConfig` of this backbone) as it
+        extracts ``dataset``: unchanged, but for a backbone fitted on the dataset itself, which
+        names its fitted weights there (and with ``fit`` fits them first,
+        ``extract_options`` going to the extraction it needs)."""
+        return config
+
     @abstractmethod
     def _build(self) -> torch.nn.Module:
         """The network with its weights; may set ``input_size``/``frames_per_segment``."""
@@ -429,17 +438,21 @@ def backbone_classes() -> dict[str, type[VideoBackbone]]:
                                       PropositionBackbone)}
 
 
+def backbone_class(name: str) -> type[VideoBackbone]:
+    """The backbone class called ``name``; an unknown name is an error naming the choices."""
+    classes = backbone_classes()
+    try:
+        return classes[name]
+    except KeyError:
+        raise TimidError(f"unknown backbone {name!r} "
+                         f"(choose from: {', '.join(classes)})") from None
+
+
 def get_backbone(name: str, weights: str | None = None, *, input_size: int = 224,
                  frames_per_segment: int = 4, crops: int = 1, batch_size: int = 64,
                  device: str = "cpu", precision: str = "fp32") -> VideoBackbone:
     """The backbone called ``name`` with its weights loaded (a path or, for transformers, an id)."""
-    classes = backbone_classes()
-    try:
-        cls = classes[name]
-    except KeyError:
-        raise TimidError(f"unknown backbone {name!r} "
-                         f"(choose from: {', '.join(classes)})") from None
-    return cls(weights, input_size=input_size, frames_per_segment=frames_per_segment,
+    return backbone_class(name)(weights, input_size=input_size, frames_per_segment=frames_per_segment,
                crops=crops, batch_size=batch_size, device=device, precision=precision)
 
 

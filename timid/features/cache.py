@@ -29,7 +29,7 @@ import torch
 from timid import paths
 from timid.checks import Problem, dataset_manifest, load_npy
 from timid.errors import TimidError
-from timid.features.backbones import VideoBackbone, get_backbone
+from timid.features.backbones import VideoBackbone, backbone_class, get_backbone
 from timid.features.config import FeatureConfig
 from timid.features.distributed import run_jobs
 from timid.features.format import OtherSettings, check_feature_entry, check_features, load_feature_metadata
@@ -116,10 +116,9 @@ def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int
     """Extract the features of every video of ``dataset``; returns a summary of the run."""
     if devices < 1:
         raise ValueError(f"devices must be >= 1, got {devices}")
-    from timid.features.propositions import fitted_config
-
-    config = fitted_config(dataset, config, root, devices=devices, progress=progress,
-                           overwrite=overwrite, accelerator=accelerator, threads=threads)
+    config = backbone_class(config.backbone).fitted_config(
+        dataset, config, root, devices=devices, progress=progress, overwrite=overwrite,
+        accelerator=accelerator, threads=threads)
     manifest = load_manifest(dataset, root)
     paths.check_inside(paths.dataset_features_dir(dataset, root),
                        paths.features_dir(dataset, config.backbone, root),
@@ -246,10 +245,9 @@ def verify_features(dataset: str, config: FeatureConfig, root=None) -> list[Prob
     manifest's frame count and the current video, and hold finite float32 arrays
     of the size their JSON gives; prompt features of each task must be ``(2, D)``.
     """
-    from timid.features.propositions import fitted_config
-
     manifest = dataset_manifest(dataset, root)
-    request = backbone_for(fitted_config(dataset, config, root, fit=False)).metadata()
+    fitted = backbone_class(config.backbone).fitted_config(dataset, config, root, fit=False)
+    request = backbone_for(fitted).metadata()
     problems = []
     for episode in manifest.episodes:
         for view in episode.views:

@@ -52,31 +52,8 @@ def head_path(dataset: str, root=None) -> Path:
     return (paths.dataset_features_dir(dataset, root) / "perception" / HEAD_FILE).absolute()
 
 
-def fitted_config(dataset: str, config, root=None, *, fit: bool = True, **extract_options):
-    """``config`` with the dataset's head as its weights when it asks for this backbone
-    without one: with ``fit``, the grid features of ``dataset`` are extracted
-    (:func:`timid.features.cache.extract_dataset`, ``extract_options`` go there) and the head
-    is fitted when it is missing or was fitted on other train features."""
-    if config.backbone != PropositionBackbone.name or config.weights is not None:
-        return config
-    path = head_path(dataset, root)
-    if fit:
-        from timid.features.cache import backbone_for, extract_dataset
-
-        base = dataclasses.replace(config, backbone=BASE)
-        summary = extract_dataset(dataset, base, root=root, **extract_options)
-        if summary["failed"]:
-            raise TimidError(f"{dataset}: {len(summary['failed'])} video(s) have no grid "
-                             "features to fit the perception probes on")
-        request = backbone_for(base).metadata()
-        if not path.is_file() or _head_digest(path) != train_digest(dataset, request, root):
-            fit_head(dataset, request, path, root)
-    return dataclasses.replace(config, weights=str(path))
-
-
-def train_digest(dataset: str, base_request: dict[str, Any], root=None) -> str:
+def segments_digest(x: np.ndarray, y: np.ndarray) -> str:
     """sha256 of the train segments a head is fitted on (a head fitted on others is stale)."""
-    x, y, _ = train_segments(dataset, base_request, root)
     return hashlib.sha256(x.tobytes() + y.tobytes()).hexdigest()
 
 
@@ -124,16 +101,16 @@ def train_segments(dataset: str, base_request: dict[str, Any], root=None):
     return np.concatenate(features).astype(np.float64), np.concatenate(truth), names
 
 
-def fit_head(dataset: str, base_request: dict[str, Any], out: str | os.PathLike,
-             root=None) -> Path:
-    """Fit one probe per proposition on ``dataset``'s train split and write the head to ``out``.
+def fit_head(dataset: str, base_request: dict[str, Any], segments, out: str | os.PathLike) -> Path:
+    """Fit one probe per proposition on ``segments`` (:func:`train_segments` of ``dataset``)
+    and write the head to ``out``.
 
     A proposition that never (or always) holds in the train split gets a constant: its share
     there. Deterministic (lbfgs): the same features give the same file.
     """
     from sklearn.linear_model import LogisticRegression
 
-    x, y, names = train_segments(dataset, base_request, root)
+    x, y, names = segments
     mean, scale = x.mean(axis=0), x.std(axis=0)
     scale[scale == 0] = 1.0
     z = (x - mean) / scale
@@ -151,7 +128,7 @@ def fit_head(dataset: str, base_request: dict[str, Any], out: str | os.PathLike,
     bias = intercept - weight @ mean
     meta = {"base": base_request, "dataset": dataset, "segments": int(len(x)),
             "propositions": list(names),
-            "train_sha256": hashlib.sha256(x.tobytes() + y.tobytes()).hexdigest(),
+            "train_sha256": segments_digest(x, y),
             "positives": {name: int(y[:, i].sum()) for i, name in enumerate(names)}}
     out = Path(out)
     with atomic_path(out) as part:
@@ -189,11 +166,12 @@ class _Head(torch.nn.Module):
         return self.embedding(torch.sigmoid(self.probes(grid.float())))
 
 
+@dataclasses.dataclass(frozen=True)
 class CachedGrid:
     """A video's grid features read from the cache, standing where a segment reader stands."""
 
-    def __init__(self, path: Path, n_frames: int) -> None:
-        self.path, self.n_frames, self.array = path, n_frames, None
+    array: np.ndarray  # (C, T, 2800)
+    n_frames: int
 
 
 class PropositionBackbone(EfficientNetLite0GridBackbone):
@@ -220,6 +198,30 @@ class PropositionBackbone(EfficientNetLite0GridBackbone):
         network = super()._build()
         self.head = _Head(probes).eval().requires_grad_(False).to(self.device)
         return network
+
+    @classmethod
+    def fitted_config(cls, dataset: str, config, root=None, *, fit: bool = True,
+                      **extract_options):
+        """``config`` with the dataset's head as its weights when it names none: with ``fit``,
+        the grid features of ``dataset`` are extracted (:func:`timid.features.cache.extract_dataset`,
+        ``extract_options`` go there) and the head is fitted when it is missing or was fitted
+        on other train features."""
+        if config.weights is not None:
+            return config
+        path = head_path(dataset, root)
+        if fit:
+            from timid.features.cache import backbone_for, extract_dataset
+
+            base = dataclasses.replace(config, backbone=BASE)
+            summary = extract_dataset(dataset, base, root=root, **extract_options)
+            if summary["failed"]:
+                raise TimidError(f"{dataset}: {len(summary['failed'])} video(s) have no grid "
+                                 "features to fit the perception probes on")
+            request = backbone_for(base).metadata()
+            segments = train_segments(dataset, request, root)
+            if not path.is_file() or _head_digest(path) != segments_digest(*segments[:2]):
+                fit_head(dataset, request, segments, path)
+        return dataclasses.replace(config, weights=str(path))
 
     @property
     def network_weights(self) -> str | None:
@@ -249,9 +251,7 @@ class PropositionBackbone(EfficientNetLite0GridBackbone):
                                         job["video_sha256"])
         except TimidError:
             return super().job_reader(job)
-        reader = CachedGrid(cached, job["n_frames"])
-        reader.array = array
-        return reader
+        return CachedGrid(array, job["n_frames"])
 
     def extract_video_from(self, reader) -> np.ndarray:
         if not isinstance(reader, CachedGrid):

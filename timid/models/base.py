@@ -119,6 +119,15 @@ class MistakeModel(L.LightningModule):
         """The model for ``data`` (:class:`timid.data.TrainingData`) with ``settings``."""
         raise NotImplementedError
 
+    @classmethod
+    def training_recipe(cls, settings: Any, variant: str, task: str = "") -> Any:
+        """The recipe ``variant`` trains with on ``task``, without building the model: the
+        settings themselves when they are a :class:`~timid.models.recipe.TrainingRecipe`
+        (a variant that sets recipe fields of its own overrides this), else ``None``."""
+        from timid.models.recipe import TrainingRecipe
+
+        return settings if isinstance(settings, TrainingRecipe) else None
+
     # -- what the engine asks -------------------------------------------------------------------
     def trainer_arguments(self) -> dict[str, Any]:
         """Overrides of the Trainer's arguments (e.g. ``max_epochs``, ``gradient_clip_val``):

@@ -50,9 +50,16 @@ class PEL4VADModule(MistakeModel):
         return profile.pel4vad
 
     @classmethod
+    def training_recipe(cls, settings: PEL4VADSettings, variant: str,
+                        task: str = "") -> PEL4VADSettings:
+        """``settings`` as ``variant`` trains (:func:`~.config.variant_settings`): the recipe
+        and the network in one settings class."""
+        return variant_settings(variant, settings, task)
+
+    @classmethod
     def from_data(cls, data: TrainingData, settings: PEL4VADSettings,
                   variant: str) -> PEL4VADModule:
-        settings = variant_settings(variant, settings, data.task)
+        settings = cls.training_recipe(settings, variant, data.task)
         config = PEL4VADConfig(data.feature_dim, int(data.prompts.shape[1]),
                                **settings_fields(settings, PEL4VADNetwork))
         return cls(config, settings, task=data.task, dataset=data.dataset, variant=variant,

@@ -80,7 +80,7 @@ class TIMIDModule(MistakeModel):
         config = variant_config(network, TIMIDConfig(data.feature_dim, int(data.prompts.shape[1]),
                                                      **settings_fields(settings, TIMIDNetwork)),
                                 data.task)
-        recipe = variant_recipe(network, Recipe(**settings_fields(settings, Recipe)), data.task)
+        recipe = cls.training_recipe(settings, variant, data.task)
         table = data.task_prompts
         return cls(config, recipe, task=data.task, dataset=data.dataset, variant=variant,
                    feature_meta=data.feature_meta,
@@ -88,6 +88,13 @@ class TIMIDModule(MistakeModel):
                    prompts=data.prompts, feature_stats=feature_statistics(data.train),
                    prompt_tasks=tuple(table),
                    task_prompts=np.stack(list(table.values())) if table else None)
+
+    @classmethod
+    def training_recipe(cls, settings: TIMIDSettings, variant: str, task: str = "") -> Recipe:
+        """The :class:`Recipe` fields of ``settings``, a release variant's replaced by the
+        authors' (:func:`~.config.variant_recipe`)."""
+        return variant_recipe(cls.network_variant(variant), Recipe(**settings_fields(settings, Recipe)),
+                              task)
 
     @classmethod
     def network_variant(cls, variant: str) -> str:
