@@ -117,8 +117,10 @@ PROFILES: dict[str, Profile] = {
         pel4vad=PEL4VADSettings(batch_size=16),
         # two single-threaded trainings at once: ~2x the cells per hour of one on both cores;
         # the ablations on ordering only, the task whose mistakes are about order; of the
-        # normal-only TIMID only the mixed synthesis (reorder and overlap alone: tiny, paper)
-        experiments=ExperimentConfig(jobs=2, ablation_tasks=("ordering",), synthesis=("mixed",)),
+        # normal-only TIMID only the mixed synthesis (reorder and overlap alone: tiny, paper);
+        # five seeds, the fewest a paired interval over seeds and executions is read from
+        experiments=ExperimentConfig(seeds=5, jobs=2, ablation_tasks=("ordering",),
+                                     synthesis=("mixed",)),
     ),
     "paper": Profile(
         name="paper",
