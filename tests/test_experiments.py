@@ -120,17 +120,6 @@ def test_a_failing_cell_in_parallel_is_raised(ran, tmp_path):
                     root, OPTIONS, progress=False, jobs=2)
 
 
-def test_processes_report_each_call_as_it_finishes_not_in_order():
-    import time
-
-    from timid.experiments.grid import in_processes
-
-    arrived = {index: time.perf_counter()
-               for index, _ in in_processes([(time.sleep, (6,)), (time.sleep, (0,))], jobs=2)}
-    assert list(arrived) == [1, 0]
-    assert arrived[0] - arrived[1] > 3, "the quick call's result waited for the slow one"
-
-
 def test_unknown_model_is_a_clear_error(tmp_path):
     with pytest.raises(TimidError, match="model 'nope'"):
         run_grid([Cell("synth", "nope", "default", "mutex", 0)], tmp_path, "tiny", tmp_path,

@@ -21,7 +21,7 @@ PACKAGE = Path(timid.__file__).parent
 LAYERS: list[tuple[str, ...]] = [
     ("timid",),  # the package's own docstring and version
     ("timid.errors",),
-    ("timid.io", "timid.paths", "timid.devices", "timid.videoio"),
+    ("timid.io", "timid.paths", "timid.devices", "timid.videoio", "timid.executors"),
     ("timid.locks", "timid.quiet", "timid.checkpointing", "timid.manifest"),
     ("timid.domains",),  # the test domains, shared by the datasets and the release
     ("timid.ltl",),  # the LTLf language

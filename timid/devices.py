@@ -28,12 +28,20 @@ def check_accelerator(accelerator: str) -> str:
 @dataclass(frozen=True)
 class Hardware:
     """Where a training runs, as Lightning's Trainer takes it: ``accelerator`` (one of
-    :data:`ACCELERATORS`), ``devices`` (processes on a CPU, or GPUs; more than one runs DDP)
-    and ``strategy``."""
+    :data:`ACCELERATORS`), ``devices`` (processes on a CPU, or GPUs, of each machine),
+    ``num_nodes`` (machines, each running the same command with ``MASTER_ADDR``,
+    ``MASTER_PORT`` and ``NODE_RANK`` set, or under SLURM or torchrun) and ``strategy``;
+    more than one process in all runs DDP."""
 
     accelerator: str = "cpu"
     devices: int = 1
     strategy: str = "auto"
+    num_nodes: int = 1
+
+    @property
+    def processes(self) -> int:
+        """The training's processes over every machine (DDP's world size)."""
+        return self.devices * self.num_nodes
 
     def checked(self) -> Hardware:
         """Itself, once :func:`check_accelerator` has found this machine has the accelerator."""
@@ -41,7 +49,8 @@ class Hardware:
         return self
 
     def trainer_arguments(self) -> dict[str, Any]:
-        return {"accelerator": self.accelerator, "devices": self.devices, "strategy": self.strategy}
+        return {"accelerator": self.accelerator, "devices": self.devices, "strategy": self.strategy,
+                "num_nodes": self.num_nodes}
 
 
 CPU = Hardware()  # one CPU process, the default

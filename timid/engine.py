@@ -191,8 +191,9 @@ def train(run: Run, *, out: str | os.PathLike | None = None,
     out_dir = (Path(out) if out else run.folder()).absolute()
     with exclusive(run_lock(out_dir), f"run folder {out_dir}", wait):
         last, finished = out_dir / "checkpoints" / "last.ckpt", out_dir / "metrics.json"
-        if existing == "replace" and hardware.devices > 1:
-            raise TimidError("--force trains in a new folder per process: not with --devices > 1; "
+        if existing == "replace" and hardware.processes > 1:
+            raise TimidError("--force trains in a new folder per process: not with --devices or "
+                             "--num-nodes > 1; "
                              "remove the old run or choose another --out")
         if existing == "resume" and finished.is_file():
             found = read_json(finished)  # its checkpoint relative to the run folder (or absolute)
@@ -219,9 +220,9 @@ def _fit(cls, settings, run: Run, run_dir: Path, out_dir: Path, data: TrainingDa
     recipe = cls.training_recipe(settings, run.variant, learn.task)
     restarts = getattr(recipe, "most_restarts", 1)
     if restarts > 1 and trained_as is None and cls.variant_learning_type(run.variant) != "zero_shot":
-        if hardware.devices > 1:
+        if hardware.processes > 1:
             raise TimidError("restarts > 1 trains its restarts one after another in one "
-                             "process: not with --devices > 1")
+                             "process: not with --devices or --num-nodes > 1")
         best, seconds = _fit_restarts(cls, settings, recipe, run, run_dir, learn, data,
                                       hardware=hardware, progress=progress)
         global_zero = True

@@ -26,6 +26,28 @@ def add_wait_argument(parser: argparse.ArgumentParser, what: str) -> None:
                              "with exit status 1, naming it)")
 
 
+def add_executor_arguments(parser: argparse.ArgumentParser, jobs: str) -> None:
+    """``--executor`` and ``--address``: where the command's ``jobs`` run (:mod:`timid.executors`)."""
+    from timid.executors import KINDS
+
+    parser.add_argument("--executor", choices=KINDS, default="local",
+                        help=f"where the {jobs} run: local (this machine's processes, the "
+                             "default) or dask (the workers of a Dask scheduler, --address)")
+    parser.add_argument("--address", default=None, metavar="tcp://HOST:PORT",
+                        help="the Dask scheduler of --executor dask (its workers must see the data "
+                             "root at the same path)")
+
+
+def executor_from_arguments(args):
+    """The :class:`~timid.executors.Executor` of ``--executor``/``--address``, connected; ``None``
+    for the local one, whose size the command takes from its own ``--workers`` or profile."""
+    from timid.executors import executor_for
+
+    if args.executor == "local" and not args.address:
+        return None
+    return executor_for(args.executor, args.address)
+
+
 def positive_int(text: str) -> int:
     """An argparse type: an integer >= 1 (epochs, workers, devices)."""
     try:
@@ -87,11 +109,14 @@ def add_model_argument(parser: argparse.ArgumentParser, variants: bool = False) 
 
 
 def add_device_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--accelerator``/``--devices``/``--strategy``, passed to Lightning's Trainer."""
+    """``--accelerator``/``--devices``/``--num-nodes``/``--strategy``, passed to Lightning's Trainer."""
     from timid.devices import ACCELERATORS
 
     parser.add_argument("--accelerator", default="cpu", choices=ACCELERATORS,
                         help="Lightning accelerator (default: %(default)s)")
     parser.add_argument("--devices", type=int, default=1,
                         help="processes (CPU) or GPUs; >1 runs DDP (default 1)")
+    parser.add_argument("--num-nodes", type=positive_int, default=1,
+                        help="machines, each running this same command with MASTER_ADDR, MASTER_PORT "
+                             "and NODE_RANK set (or under SLURM or torchrun); >1 runs DDP across them")
     parser.add_argument("--strategy", default="auto", help="Lightning strategy, e.g. ddp")

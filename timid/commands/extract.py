@@ -14,9 +14,16 @@ import dataclasses
 import signal
 import sys
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 
-from timid.commands import add_data_root_argument, add_profile_argument, add_wait_argument, positive_int
+from timid.commands import (
+    add_data_root_argument,
+    add_executor_arguments,
+    add_profile_argument,
+    add_wait_argument,
+    executor_from_arguments,
+    positive_int,
+)
 from timid.devices import ACCELERATORS, check_accelerator
 from timid.features.config import PRECISIONS
 
@@ -34,6 +41,7 @@ def add_arguments(parser) -> None:
                         help="processes (CPU) or GPUs; >1 runs DDP, each rank a shard of videos")
     parser.add_argument("--accelerator", default="cpu", choices=ACCELERATORS,
                         help="Lightning accelerator (default: %(default)s)")
+    add_executor_arguments(parser, "videos")
     add_data_root_argument(parser)
     parser.add_argument("--prompt-encoder", help="prompt encoder (default: the profile's)")
     parser.add_argument("--prompt-weights", help="prompt encoder weights (folder, hub id or .npy)")
@@ -75,13 +83,15 @@ def run(args) -> int:
     config = dataclasses.replace(profile.features, **changes)
     dataset = args.dataset or profile.name
     manifest = load_manifest(dataset, args.data_root)  # every name checked before the lock
-    with exclusive(dataset_lock(dataset, args.data_root), f"dataset {dataset}", args.wait), \
+    executor = executor_from_arguments(args)  # connected (or refused) before anything is written
+    with executor or nullcontext(), \
+            exclusive(dataset_lock(dataset, args.data_root), f"dataset {dataset}", args.wait), \
             noting_interrupts() as interrupted:
         try:
             summary = extract_features(dataset, config, root=args.data_root, devices=args.devices,
                                        progress=not args.no_progress, overwrite=args.overwrite,
                                        accelerator=args.accelerator,
-                                       prompt_weights=args.prompt_weights)
+                                       prompt_weights=args.prompt_weights, executor=executor)
         except (KeyboardInterrupt, SystemExit):
             if not interrupted:
                 raise

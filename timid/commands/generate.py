@@ -14,7 +14,14 @@ and is named ``<profile>-response+absence`` (the profile of that name,
 :func:`timid.profiles.with_tasks`), beside the profile's own.
 """
 
-from timid.commands import add_data_root_argument, add_profile_argument, add_wait_argument, positive_int
+from timid.commands import (
+    add_data_root_argument,
+    add_executor_arguments,
+    add_profile_argument,
+    add_wait_argument,
+    executor_from_arguments,
+    positive_int,
+)
 from timid.specs import TASKS
 
 HELP = "create the simulated dataset of a profile"
@@ -26,7 +33,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="generator seed (default: 0)")
     add_data_root_argument(parser)
     parser.add_argument("--workers", type=positive_int, default=None,
-                        help="parallel processes (default: profile's)")
+                        help="parallel processes of the local executor (default: profile's)")
+    add_executor_arguments(parser, "episodes")
     parser.add_argument("--manifest", default=None,
                         help="rebuild this committed manifest and verify its checksums")
     parser.add_argument("--force", action="store_true",
@@ -72,7 +80,7 @@ def reopen_dataset(name: str, key: str, seed: int, root) -> list[str]:
     return [str(problem) for problem in problems]
 
 
-def generate_arm(args, profile):
+def generate_arm(args, profile, executor):
     """``--domain arm``: the profile's arm dataset, bad episodes redone first."""
     from timid.sim.arm.config import dataset_name
     from timid.sim.arm.generate import generate_arm_dataset, generation_key
@@ -81,20 +89,22 @@ def generate_arm(args, profile):
                                   args.data_root):
         print(f"redo: {problem}")
     return generate_arm_dataset(profile, root=args.data_root, seed=args.seed, workers=args.workers,
-                                progress=not args.no_progress, force=args.force)
+                                progress=not args.no_progress, force=args.force, executor=executor)
 
 
-def generate_robots(args, profile):
+def generate_robots(args, profile, executor):
     """The profile's multi-robot dataset, bad episodes redone first."""
     from timid.sim.generate import generate_dataset
 
     for problem in reopen_bad_episodes(profile, args.seed, args.data_root):
         print(f"redo: {problem}")
     return generate_dataset(profile, root=args.data_root, seed=args.seed, workers=args.workers,
-                            progress=not args.no_progress, force=args.force)
+                            progress=not args.no_progress, force=args.force, executor=executor)
 
 
 def run(args) -> int:
+    from contextlib import nullcontext
+
     from timid import paths
     from timid.errors import TimidError
     from timid.locks import dataset_lock, exclusive
@@ -119,15 +129,17 @@ def run(args) -> int:
         if args.tasks:
             profile = with_tasks(profile, args.tasks)
         name = dataset_name(profile.name) if args.domain == "arm" else profile.name
-    with exclusive(dataset_lock(name, args.data_root), f"dataset {name}", args.wait):
+    executor = executor_from_arguments(args)  # connected (or refused) before anything is written
+    with executor or nullcontext(), \
+            exclusive(dataset_lock(name, args.data_root), f"dataset {name}", args.wait):
         paths.check_dataset_folders(name, args.data_root)  # before any redo deletes a trace
         if args.manifest:
             manifest = rebuild(args.manifest, root=args.data_root, workers=args.workers,
-                               progress=not args.no_progress)
+                               progress=not args.no_progress, executor=executor)
             print(f"rebuilt {manifest.name}: {len(manifest.files)} files verified")
         elif args.domain == "arm":
-            manifest = generate_arm(args, profile)
+            manifest = generate_arm(args, profile, executor)
         else:
-            manifest = generate_robots(args, profile)
+            manifest = generate_robots(args, profile, executor)
     print(f"{paths.manifest_path(manifest.name, args.data_root)}: {len(manifest.episodes)} episodes")
     return 0

@@ -3,12 +3,15 @@
 The notebooks of notebooks/ run in order with the profile, data root, output
 folder and seed injected; executed copies land in <out>/book/notebooks/ and
 the site in <out>/_build/html. Notebooks already executed with the same source
-and parameters are skipped unless --force.
+and parameters are skipped unless --force. With ``--executor dask --address A``
+the notebooks' generation, extraction and training grids send their jobs to the
+Dask scheduler at A (``$TIMID_SCHEDULER``, :mod:`timid.executors`).
 """
 
+import os
 from pathlib import Path
 
-from timid.commands import add_data_root_argument, add_profile_argument
+from timid.commands import add_data_root_argument, add_executor_arguments, add_profile_argument, executor_from_arguments
 
 HELP = "run the notebooks of a profile with papermill and build the site"
 
@@ -24,14 +27,20 @@ def add_arguments(parser) -> None:
     parser.add_argument("--force", action="store_true", help="rerun notebooks even if already executed")
     parser.add_argument("--no-book", dest="book", action="store_false", help="do not build the site")
     parser.add_argument("--book-only", action="store_true", help="only build the site from executed notebooks")
+    add_executor_arguments(parser, "episodes, videos and training cells")
 
 
 def run(args) -> int:
     from timid.book import build_site, reproduce
+    from timid.executors import SCHEDULER_VARIABLE
     from timid.paths import REPO_ROOT
     from timid.profiles import get_profile
 
     get_profile(args.profile)
+    executor = executor_from_arguments(args)  # an address nothing answers on stops here
+    if executor is not None:
+        executor.close()
+        os.environ[SCHEDULER_VARIABLE] = args.address  # read by the notebooks' kernels
     if args.book_only:
         html = build_site(Path(args.out or REPO_ROOT).resolve())
         print(f"site: {html / 'index.html'}")

@@ -78,7 +78,7 @@ def run(args) -> int:
               args.prompt_encoder, settings={"epochs": args.epochs, "weights": args.weights})
     existing = "resume" if args.resume else "replace" if args.force else "refuse"
     result = train(run, out=args.out, data_root=args.data_root, existing=existing, wait=args.wait,
-                   hardware=Hardware(args.accelerator, args.devices, args.strategy))
+                   hardware=Hardware(args.accelerator, args.devices, args.strategy, args.num_nodes))
     if result.already_finished:
         print(f"{result.out_dir}: the run has already finished; nothing to do "
               "(--force trains it again)")

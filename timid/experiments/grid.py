@@ -12,7 +12,8 @@ training time is the metric ``train_seconds`` of the domain ``train``.
 Cells are independent, so ``jobs`` of them train at once, each in its own process
 with an equal share of the cores (the profile's ``experiments.jobs``): on a 2-core
 CPU two single-threaded trainings do about twice the work of one using both
-cores. A cell's result depends on its seed and settings only, not on which
+cores. With ``$TIMID_SCHEDULER`` set, the cells go to that Dask cluster's workers
+instead (:func:`cell_executor`). A cell's result depends on its seed and settings only, not on which
 process trains it (the threads a process uses can change its last float bits,
 so compare runs made with the same ``jobs``).
 """
@@ -21,11 +22,9 @@ from __future__ import annotations
 
 import itertools
 import json
-import multiprocessing
 import os
 import time
 from collections.abc import Iterable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -34,6 +33,7 @@ import pandas as pd
 
 from timid import paths
 from timid.errors import TimidError
+from timid.executors import LocalExecutor, chosen
 from timid.io import atomic_write_json, read_json
 
 RECORD = "cell.json"
@@ -201,23 +201,14 @@ def _share_cores(threads: int) -> None:
     torch.set_num_threads(threads)
 
 
-def in_processes(calls: list[tuple[Any, tuple]], jobs: int):
-    """Run ``function(*args)`` of each of ``calls`` in ``jobs`` processes of their own, each
-    with an equal share of the cores; yields ``(index, result)`` as each finishes. The first
-    failure cancels the calls not yet started and is raised."""
+def cell_executor(jobs: int):
+    """Where a grid's cells train (a context manager): the workers of the Dask scheduler named
+    by ``$TIMID_SCHEDULER`` when it is set (:func:`timid.executors.chosen`), else ``jobs``
+    processes of this machine, each with an equal share of its cores (one: this process)."""
+    if jobs < 1:
+        raise TimidError(f"jobs must be at least 1, not {jobs}")
     threads = max(1, (os.cpu_count() or 1) // jobs)
-    with ProcessPoolExecutor(min(jobs, len(calls)), mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_share_cores, initargs=(threads,)) as pool:
-        pending = {pool.submit(function, *args): index for index, (function, args) in enumerate(calls)}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                index = pending.pop(future)
-                if future.exception() is not None:
-                    for other in pending:
-                        other.cancel()
-                    raise future.exception()
-                yield index, future.result()
+    return chosen(None, lambda: LocalExecutor(jobs, initializer=_share_cores, initargs=(threads,)))
 
 
 def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
@@ -227,9 +218,9 @@ def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
     """Run (or read back) every distinct cell; their records in order of first appearance.
 
     ``jobs`` cells train at once in their own processes (default: the profile's
-    ``experiments.jobs``); finished cells are read back here, and so are the cells that
-    take a twin's weights (:func:`twin_cell`), once every cell that trains is done. The
-    first failure stops the cells not yet started and is raised.
+    ``experiments.jobs``), or on a Dask cluster (:func:`cell_executor`); finished cells are
+    read back here, and so are the cells that take a twin's weights (:func:`twin_cell`), once
+    every cell that trains is done. The first failure stops the other cells and is raised.
     """
     from tqdm.auto import tqdm
 
@@ -237,24 +228,15 @@ def run_records(cells: Iterable[Cell], runs: str | os.PathLike, profile: str,
 
     distinct = list(dict.fromkeys(cells))
     jobs = int(jobs or get_profile(profile).experiments.jobs)
-    if jobs < 1:
-        raise TimidError(f"jobs must be at least 1, not {jobs}")
     todo = [cell for cell in distinct if not (cell.run_dir(runs) / RECORD).exists()
             and twin_cell(cell, data_root) is None]
-    bar = tqdm(total=len(distinct), desc="cells", unit="run", disable=not progress)
-    if jobs == 1 or len(todo) < 2:
-        records = []
-        for cell in distinct:
-            records.append(run_cell(cell, runs, profile, data_root, options))
-            bar.update()
-        bar.close()
-        return records
-    with bar:
+    with tqdm(total=len(distinct), desc="cells", unit="run", disable=not progress) as bar, \
+            cell_executor(jobs) as executor:
         records = {cell: run_cell(cell, runs, profile, data_root, options)  # read back, checked
                    for cell in distinct if (cell.run_dir(runs) / RECORD).exists()}
         bar.update(len(records))
-        calls = [(run_cell, (cell, runs, profile, data_root, options)) for cell in todo]
-        for index, record in in_processes(calls, jobs):
+        calls = [(cell, runs, profile, data_root, options) for cell in todo]
+        for index, record in executor.run(run_cell, calls):
             records[todo[index]] = record
             bar.update()
         for cell in distinct:  # the twins' weights: their twins are trained now

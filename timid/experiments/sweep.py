@@ -110,21 +110,19 @@ def sweep(dataset: str, tasks: Iterable[str], grid: dict[str, Iterable[Any]],
     """Train every (task, variant, point, seed) without testing; the tidy validation table.
 
     ``options`` go to every training run (``epochs``, ``backbone``, ...); ``jobs`` runs train
-    at once (:func:`timid.experiments.grid.in_processes`). The table is written to
+    at once (:func:`timid.experiments.grid.cell_executor`). The table is written to
     ``<out>/sweep.csv`` and its :func:`summary` to ``<out>/summary.csv``.
     """
     from tqdm.auto import tqdm
 
     from timid.data import load_training_data
-    from timid.experiments.grid import in_processes
+    from timid.experiments.grid import cell_executor
     from timid.models import get_spec
     from timid.profiles import get_profile
 
     out, points = Path(out), grid_points(grid)
     if not points:
         raise TimidError("the sweep grid is empty")
-    if jobs < 1:
-        raise TimidError(f"jobs must be at least 1, not {jobs}")
     variants = list(variants or get_spec(model).variants[:1])
     features = get_profile(profile).features
     runs = []
@@ -149,14 +147,12 @@ def sweep(dataset: str, tasks: Iterable[str], grid: dict[str, Iterable[Any]],
         atomic_write_json(run_dir / RECORD, {"setup": setup, "rows": found[index]})
 
     with tqdm(total=len(runs), initial=len(found), desc="sweep", unit="run",
-              disable=not progress) as bar:
+              disable=not progress) as bar, cell_executor(jobs) as executor:
         for index in [index for index in stored if index not in found]:  # trained, scored again
             record(index)
             bar.update()
-        calls = [(train_run, (*runs[index], data_root, options)) for index in todo]
-        finished = in_processes(calls, jobs) if jobs > 1 and len(todo) > 1 else (
-            (position, function(*args)) for position, (function, args) in enumerate(calls))
-        for position, _ in finished:
+        calls = [(*runs[index], data_root, options) for index in todo]
+        for position, _ in executor.run(train_run, calls):
             record(todo[position])
             bar.update()
     rows = []

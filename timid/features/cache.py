@@ -11,7 +11,9 @@ unless ``overwrite`` is set. :func:`read_features`, the one reader of the cache,
 reads features back (training, figures). A video that fails
 to decode is reported in the summary and nothing is written for it. Extraction
 runs through Lightning's ``Trainer.predict``; with ``devices > 1`` each DDP rank
-(gloo on CPU) extracts and writes its own shard of the videos.
+(gloo on CPU) extracts and writes its own shard of the videos. Given an executor
+(:mod:`timid.executors`, a Dask cluster say), each video is a job of its own there,
+each worker process building the backbone once (:func:`extract_on_worker`).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Iterable, Sequence
-from functools import partial
+from functools import lru_cache, partial
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +31,7 @@ import torch
 from timid import paths
 from timid.checks import Problem, dataset_manifest, load_npy
 from timid.errors import TimidError
+from timid.executors import Executor, chosen
 from timid.features.backbones import VideoBackbone, backbone_class, get_backbone
 from timid.features.config import FeatureConfig
 from timid.features.distributed import run_jobs
@@ -110,15 +113,39 @@ def extract_video_job(backbone: VideoBackbone, job: dict[str, Any]) -> dict[str,
                      "backbone_frames": n_segments * backbone.frames_per_segment * backbone.crops}
 
 
+@lru_cache(maxsize=1)
+def _worker_backbone(config: FeatureConfig) -> VideoBackbone:
+    return backbone_for(config)
+
+
+def extract_on_worker(config: FeatureConfig, job: dict[str, Any]) -> dict[str, Any]:
+    """:func:`extract_video_job` on an executor's worker, which builds the backbone of
+    ``config`` once and keeps it for the worker's next job of the same config."""
+    return extract_video_job(_worker_backbone(config), job)
+
+
+def _run_on(executor: Executor, config: FeatureConfig, jobs: list[dict[str, Any]],
+            progress: bool) -> list[dict[str, Any]]:
+    from tqdm.auto import tqdm
+
+    calls = [(config, job) for job in jobs]
+    return [record for _, record in tqdm(executor.run(extract_on_worker, calls), total=len(jobs),
+                                          desc="videos", unit="video", disable=not progress)]
+
+
 def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int = 1,
                     progress: bool = True, *, overwrite: bool = False, accelerator: str = "cpu",
-                    threads: int | None = None) -> dict[str, Any]:
-    """Extract the features of every video of ``dataset``; returns a summary of the run."""
+                    threads: int | None = None, executor: Executor | None = None) -> dict[str, Any]:
+    """Extract the features of every video of ``dataset``; returns a summary of the run.
+
+    The videos run through Lightning on ``devices`` of this machine, or as the jobs of
+    ``executor`` or of the Dask scheduler of ``$TIMID_SCHEDULER`` (``devices``,
+    ``accelerator`` and ``threads`` are then the workers' own)."""
     if devices < 1:
         raise ValueError(f"devices must be >= 1, got {devices}")
     config = backbone_class(config.backbone).fitted_config(
         dataset, config, root, devices=devices, progress=progress, overwrite=overwrite,
-        accelerator=accelerator, threads=threads)
+        accelerator=accelerator, threads=threads, executor=executor)
     manifest = load_manifest(dataset, root)
     paths.check_inside(paths.dataset_features_dir(dataset, root),
                        paths.features_dir(dataset, config.backbone, root),
@@ -130,10 +157,13 @@ def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int
         request = backbone_for(config).metadata()
         jobs, skipped, repairs = _plan(manifest, request, root, overwrite)
         start = time.perf_counter()
-        records = run_jobs(extract_video_job, partial(backbone_for, config), jobs,
-                           paths.features_dir(dataset, config.backbone, root),
-                           devices=min(devices, len(jobs)), accelerator=accelerator,
-                           progress=progress, threads=threads) if jobs else []
+        records = []
+        if jobs:
+            with chosen(executor) as on:
+                records = _run_on(on, config, jobs, progress) if on is not None else run_jobs(
+                    extract_video_job, partial(backbone_for, config), jobs,
+                    paths.features_dir(dataset, config.backbone, root), devices=min(devices, len(jobs)),
+                    accelerator=accelerator, progress=progress, threads=threads)
         seconds = time.perf_counter() - start
     finally:
         torch.set_num_threads(previous)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from timid import paths
 from timid.errors import TimidError
+from timid.executors import Executor
 from timid.io import atomic_write_json, read_json
 from timid.manifest import Manifest
 from timid.profiles import get_profile
@@ -39,9 +40,10 @@ def write_committed(manifest: Manifest, path: str | Path, note: str = "") -> Pat
     return Path(path)
 
 
-def rebuild(committed: str, root=None, workers: int | None = None, progress: bool = True) -> Manifest:
-    """Generate the dataset a committed manifest describes and verify its checksums (TimidError
-    on mismatch)."""
+def rebuild(committed: str, root=None, workers: int | None = None, progress: bool = True,
+            executor: Executor | None = None) -> Manifest:
+    """Generate the dataset a committed manifest describes (on ``executor``, default this
+    machine's pool of ``workers``) and verify its checksums (TimidError on mismatch)."""
     path = committed_path(committed)
     data = read_json(path)
     expected = Manifest.from_json(data, source=str(path))
@@ -49,7 +51,8 @@ def rebuild(committed: str, root=None, workers: int | None = None, progress: boo
     if "dataset" not in config or "profile" not in config:
         raise TimidError(f"{path}: committed manifest has no config.profile / config.dataset")
     profile = replace(get_profile(config["profile"]), dataset=dataset_config_from(config["dataset"]))
-    built = generate_dataset(profile, root=root, seed=expected.seed, workers=workers, progress=progress)
+    built = generate_dataset(profile, root=root, seed=expected.seed, workers=workers, progress=progress,
+                             executor=executor)
     if not expected.files:
         return built
     missing = sorted(set(expected.files) - set(built.files))

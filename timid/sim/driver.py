@@ -4,15 +4,15 @@ A domain gives its jobs and a per-episode function ``run_episode(job,
 config, name, root, key) -> Episode`` that writes one episode's files, its
 trace last, and reuses them when already finished (:func:`finished_frames`).
 :func:`drive` refuses (or, with ``force``, removes) episodes of another
-generation key, runs the jobs in one process or a spawn pool, and writes the
-manifest, with a sha256 per file, once every episode is done.
+generation key, runs the jobs on an executor (this machine's pool or a Dask cluster,
+:mod:`timid.executors`), and writes the manifest, with a sha256 per file, once every
+episode is done.
 """
 
 from __future__ import annotations
 
 import ctypes
 import hashlib
-import multiprocessing
 import shutil
 import signal
 import tempfile
@@ -24,17 +24,24 @@ from tqdm.auto import tqdm
 
 from timid import paths
 from timid.errors import TimidError
+from timid.executors import Executor, LocalExecutor, chosen
 from timid.io import read_json, sha256_file
 from timid.manifest import Episode, Manifest, save_manifest
 
 DATA_PARTS = ("videos", "labels", "traces")
 
 
+#: Modules of ``timid/sim/`` that decide where, whether and how fast episodes are made, or
+#: read them afterwards, but not what an episode holds: outside the generator's digest.
+NOT_CONTENT = ("committed.py", "driver.py", "probe.py")
+
+
 def generator_sources() -> list[Path]:
-    """The source a simulated dataset depends on: the LTLf language and the task catalogue
-    (``timid/ltl.py``, ``timid/specs.py``) and ``timid/sim/*.py``."""
+    """The source a simulated episode depends on: the LTLf language and the task catalogue
+    (``timid/ltl.py``, ``timid/specs.py``) and ``timid/sim/*.py`` but :data:`NOT_CONTENT`."""
     package = paths.REPO_ROOT / "timid"
-    return [package / "ltl.py", package / "specs.py"] + sorted((package / "sim").glob("*.py"))
+    return [package / "ltl.py", package / "specs.py"] + sorted(
+        file for file in (package / "sim").glob("*.py") if file.name not in NOT_CONTENT)
 
 
 def digest_sources(files: Sequence[Path]) -> str:
@@ -43,11 +50,6 @@ def digest_sources(files: Sequence[Path]) -> str:
     for file in files:
         digest.update(file.relative_to(paths.REPO_ROOT).as_posix().encode() + b"\0" + file.read_bytes())
     return digest.hexdigest()[:12]
-
-
-def _run_packed(packed) -> Episode:
-    run_episode, *args = packed
-    return run_episode(*args)
 
 
 def _raise_exit(signum, frame):
@@ -116,39 +118,40 @@ def _clear_stale(name: str, root: str, key: str, force: bool) -> None:
         paths.manifest_path(name, root).unlink(missing_ok=True)
 
 
-def _run_all(packed: list, workers: int, chunk: int, bar) -> list[Episode]:
+def _run_all(run_episode, calls: list[tuple], executor: Executor, bar) -> list[Episode]:
     records: list[Episode] = []
     with _terminate_on_sigterm():
-        if workers == 1:
-            for item in packed:
-                records.append(_run_packed(item))
-                bar.update()
-        else:
-            with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-                for record in pool.imap_unordered(_run_packed, packed, chunksize=chunk):
-                    records.append(record)
-                    bar.update()
-                pool.close()  # the workers end by themselves: no SIGTERM (and its SystemExit
-                pool.join()   # report) from the pool's terminate() on the way out
+        for _, record in executor.run(run_episode, calls):
+            records.append(record)
+            bar.update()
     return records
+
+
+def local_executor(workers: int | None, chunk: int = 1) -> LocalExecutor:
+    """This machine's pool for generation: ``workers`` processes that end with their parent
+    and clean their partial files on SIGTERM, ``chunk`` consecutive jobs a worker at once."""
+    return LocalExecutor(max(1, int(workers or 1)), initializer=_worker_init, chunk=chunk)
 
 
 def drive(name: str, jobs: Sequence, run_episode: Callable[..., Episode], config, *, root, key: str,
           seed: int, workers: int | None, code_version: str, manifest_config: dict,
-          progress: bool = True, force: bool = False, chunk: int = 1) -> Manifest:
+          progress: bool = True, force: bool = False, chunk: int = 1,
+          executor: Executor | None = None) -> Manifest:
     """Generate (or finish) dataset ``name`` from ``jobs`` (each with an ``id``); returns its manifest.
 
     ``run_episode`` must be a module-level function (the pool pickles it); it
     gets ``(job, config, name, root, key)`` with ``root`` the resolved data root.
-    A worker takes ``chunk`` consecutive jobs at once.
+    The jobs run on ``executor`` (default: :func:`~timid.executors.chosen`'s, this machine's
+    :func:`local_executor` of ``workers`` and ``chunk`` unless ``$TIMID_SCHEDULER`` is set).
     """
     root = str(paths.data_root(root))
     _clear_stale(name, root, key, force)
     base = paths.dataset_dir(name, root)
     check_writable(base)
-    packed = [(run_episode, job, config, name, root, key) for job in jobs]
-    with tqdm(total=len(jobs), desc=f"dataset {name}", unit="episode", disable=not progress) as bar:
-        records = _run_all(packed, max(1, int(workers or 1)), chunk, bar)
+    calls = [(job, config, name, root, key) for job in jobs]
+    with chosen(executor, lambda: local_executor(workers, chunk)) as executor, \
+            tqdm(total=len(jobs), desc=f"dataset {name}", unit="episode", disable=not progress) as bar:
+        records = _run_all(run_episode, calls, executor, bar)
     order = {job.id: i for i, job in enumerate(jobs)}
     records.sort(key=lambda ep: order[ep.id])
     files = {}

@@ -18,6 +18,7 @@ import numpy as np
 
 from timid import __version__, paths
 from timid.errors import TimidError
+from timid.executors import Executor
 from timid.io import atomic_save_npy, atomic_write_json
 from timid.manifest import Episode, Manifest
 from timid.profiles import Profile
@@ -220,8 +221,10 @@ def run_episode(job: EpisodeJob, config: DatasetConfig, name: str, root: str, ke
 
 
 def generate_dataset(profile: Profile, root=None, seed: int = 0, workers: int | None = None,
-                     progress: bool = True, force: bool = False) -> Manifest:
-    """Generate (or finish) the dataset of ``profile`` under the data root; returns its manifest.
+                     progress: bool = True, force: bool = False,
+                     executor: Executor | None = None) -> Manifest:
+    """Generate (or finish) the dataset of ``profile`` under the data root on ``executor``
+    (default: this machine's pool of ``workers``); returns its manifest.
 
     Episodes already made with the same generation key are kept. Episodes made by
     another config, seed or generator code stop the run with an error, or,
@@ -231,7 +234,7 @@ def generate_dataset(profile: Profile, root=None, seed: int = 0, workers: int | 
     return drive(profile.name, plan_jobs(config, seed), run_episode, config, root=root,
                  key=generation_key(config, seed), seed=seed, workers=workers or config.workers,
                  code_version=code_version(), manifest_config=manifest_config(profile, seed),
-                 progress=progress, force=force, chunk=CHUNK)
+                 progress=progress, force=force, chunk=CHUNK, executor=executor)
 
 
 def dataset_config_from(data: dict) -> DatasetConfig:

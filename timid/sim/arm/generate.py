@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from timid import __version__, paths
+from timid.executors import Executor
 from timid.io import atomic_save_npy, atomic_write_json
 from timid.manifest import Episode, Manifest
 from timid.profiles import Profile
@@ -32,7 +33,7 @@ PACKAGE = Path(__file__).resolve().parent
 
 def source_digest() -> str:
     """A digest of every module of ``timid/sim/arm/`` and of what they build on (the task
-    library, the renderer, the driver: :func:`~timid.sim.driver.generator_sources`)."""
+    library and the renderer: :func:`~timid.sim.driver.generator_sources`)."""
     return digest_sources(generator_sources() + sorted(PACKAGE.glob("*.py")))
 
 
@@ -73,8 +74,10 @@ def run_episode(job: ArmJob, config: ArmConfig, name: str, root: str, key: str) 
 
 
 def generate_arm_dataset(profile: Profile, root=None, seed: int = 0, workers: int | None = None,
-                         progress: bool = True, force: bool = False) -> Manifest:
-    """Generate (or finish) the arm dataset of ``profile`` (its ``arm`` section); returns its manifest."""
+                         progress: bool = True, force: bool = False,
+                         executor: Executor | None = None) -> Manifest:
+    """Generate (or finish) the arm dataset of ``profile`` (its ``arm`` section) on ``executor``
+    (default: this machine's pool of ``workers``); returns its manifest."""
     config = profile.arm
     check_config(config)
     key = generation_key(config, seed)
@@ -82,4 +85,4 @@ def generate_arm_dataset(profile: Profile, root=None, seed: int = 0, workers: in
                                              "generation_key": key}))
     return drive(dataset_name(profile.name), plan_arm_jobs(config, seed), run_episode, config, root=root, key=key,
                  seed=seed, workers=workers or config.workers, code_version=code_version(),
-                 manifest_config=manifest_config, progress=progress, force=force)
+                 manifest_config=manifest_config, progress=progress, force=force, executor=executor)
