@@ -1,4 +1,5 @@
-"""A profile's executions sampled without rendering (timid.experiments.scale)."""
+"""A profile's executions sampled without rendering (timid.sim.probe.simulated_table) and their
+summary (timid.experiments.scale)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pytest
 
 from timid.experiments import scale
 from timid.profiles import get_profile
+from timid.sim import probe
 from timid.sim.episodes import plan_jobs
 from timid.sim.motion import MIN_GAP
 
@@ -21,13 +23,13 @@ def test_closest_robots_is_the_smallest_centre_distance_of_any_pair_over_the_exe
     positions = np.zeros((2, 3, 3))
     positions[:, 1, 0] = [3.0, 1.0]  # robot 1 comes to 1 m of robot 0 ...
     positions[:, 2, :2] = [[0.0, 5.0], [1.0, 0.6]]  # ... and robot 2 to 0.6 m of robot 1
-    assert scale.closest_robots(positions) == pytest.approx(0.6)
-    assert math.isinf(scale.closest_robots(np.zeros((4, 1, 2))))
+    assert probe.closest_robots(positions) == pytest.approx(0.6)
+    assert math.isinf(probe.closest_robots(np.zeros((4, 1, 2))))
 
 
 @pytest.fixture(scope="module")
 def sampled():
-    return scale.sampled_executions(SMALL, seed=3, progress=False)
+    return probe.simulated_table(SMALL, seed=3)
 
 
 def test_every_planned_simulated_execution_is_sampled_in_plan_order(sampled):
@@ -49,5 +51,5 @@ def test_the_summary_counts_each_class_per_task_and_layout(sampled):
 
 
 def test_two_workers_sample_the_same_executions_as_one(sampled):
-    pd.testing.assert_frame_equal(scale.sampled_executions(SMALL, seed=3, workers=2, progress=False),
+    pd.testing.assert_frame_equal(probe.simulated_table(SMALL, seed=3, workers=2),
                                   sampled)

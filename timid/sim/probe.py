@@ -18,6 +18,8 @@ rendering any video, so a task can be probed before its dataset is made.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pandas as pd
 from sklearn.linear_model import LogisticRegression
@@ -91,26 +93,47 @@ def episode_table(manifest, root=None, domain: str = "sim") -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _simulated_row(packed) -> dict:
+#: The two jobs of a pair share one simulation (:func:`timid.sim.generate.pair_executions`):
+#: a worker takes them together.
+PAIR = 2
+
+
+def closest_robots(positions: np.ndarray) -> float:
+    """The smallest centre distance of any two robots over an execution (``(frames, robots,
+    >= 2)``), in metres; ``inf`` with one robot."""
+    xy = np.asarray(positions, dtype=float)[:, :, :2]
+    pairs = list(itertools.combinations(range(xy.shape[1]), 2))
+    if not pairs:
+        return float("inf")
+    return float(min(np.linalg.norm(xy[:, i] - xy[:, j], axis=-1).min() for i, j in pairs))
+
+
+def simulated_row(job, config) -> dict:
+    """One execution simulated without a camera: :func:`episode_table`'s row with the layout,
+    the frame count and the closest two robots came (metres)."""
     from timid.sim.generate import simulate
 
-    job, config = packed
     _, poses, trace, _ = simulate(job, config)
-    return {"episode": job.id, "task": job.task, "label": job.label, "group": f"{job.layout}-{job.plan // 2}",
-            **order_free_statistics(trace, np.round(poses, 4), config.fps)}
+    positions = np.round(poses, 4)
+    return {"episode": job.id, "task": job.task, "layout": job.layout, "label": job.label,
+            "group": f"{job.layout}-{job.plan // 2}", "frames": len(trace),
+            "closest_robots": closest_robots(positions),
+            **order_free_statistics(trace, positions, config.fps)}
 
 
 def simulated_table(config, seed: int = 0, layouts: tuple[int, ...] | None = None,
-                    workers: int = 1) -> pd.DataFrame:
-    """:func:`episode_table` of the simulated executions ``config`` plans (those of ``layouts``,
-    default all), simulated again without rendering, in ``workers`` processes."""
+                    workers: int = 1, progress: bool = False) -> pd.DataFrame:
+    """:func:`simulated_row` of every simulated (not shifted) execution ``config`` (a
+    :class:`timid.sim.config.DatasetConfig`) plans with ``seed`` (those of ``layouts``, default
+    all), in plan order: the same plans, schedules and checks as generation, no rendering;
+    ``workers`` processes, each taking the two executions of a pair together."""
+    from tqdm.auto import tqdm
+
+    from timid.executors import LocalExecutor
     from timid.sim.episodes import plan_jobs
 
-    jobs = [(job, config) for job in plan_jobs(config, seed)
-            if job.domain == "sim" and (layouts is None or job.layout in layouts)]
-    if workers == 1:
-        return pd.DataFrame(map(_simulated_row, jobs))
-    import multiprocessing
-
-    with multiprocessing.get_context("spawn").Pool(workers) as pool:
-        return pd.DataFrame(pool.map(_simulated_row, jobs))
+    calls = [(job, config) for job in plan_jobs(config, seed)
+             if job.domain == "sim" and (layouts is None or job.layout in layouts)]
+    rows = dict(tqdm(LocalExecutor(workers, chunk=PAIR).run(simulated_row, calls), total=len(calls),
+                     unit="execution", desc="sampled", disable=not progress))
+    return pd.DataFrame([rows[index] for index in range(len(calls))])
