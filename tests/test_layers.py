@@ -45,6 +45,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("timid.experiments",),
     ("timid.viz",),
     ("timid.benchmarks", "timid.book"),
+    ("timid.costs",),  # the cost model reads the benchmarks' unit costs
     ("timid.commands",),
     ("timid.cli",),
 ]

@@ -5,7 +5,8 @@ folder and seed injected; executed copies land in <out>/book/notebooks/ and
 the site in <out>/_build/html. Notebooks already executed with the same source
 and parameters are skipped unless --force. With ``--executor dask --address A``
 the notebooks' generation, extraction and training grids send their jobs to the
-Dask scheduler at A (``$TIMID_SCHEDULER``, :mod:`timid.executors`).
+Dask scheduler at A (``$TIMID_SCHEDULER``, :mod:`timid.executors`). ``--plan`` runs
+nothing: it prints the work of each stage and its expected time (:mod:`timid.costs`).
 """
 
 import os
@@ -28,6 +29,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-book", dest="book", action="store_false", help="do not build the site")
     parser.add_argument("--book-only", action="store_true", help="only build the site from executed notebooks")
     add_executor_arguments(parser, "episodes, videos and training cells")
+    parser.add_argument("--plan", action="store_true",
+                        help="run nothing: print each stage's work and its expected time here, on 16 "
+                             "and on 64 cores (from the unit costs make benchmark measures)")
 
 
 def run(args) -> int:
@@ -37,6 +41,11 @@ def run(args) -> int:
     from timid.profiles import get_profile
 
     get_profile(args.profile)
+    if args.plan:
+        from timid.costs import plan_lines
+
+        print("\n".join(plan_lines(args.profile)))
+        return 0
     executor = executor_from_arguments(args)  # an address nothing answers on stops here
     if executor is not None:
         executor.close()

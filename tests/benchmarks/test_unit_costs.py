@@ -1,0 +1,91 @@
+"""The unit costs of `timid reproduce --plan` (timid.experiments.costs): CPU-seconds of one core.
+
+Measured in this process on one thread, so load from other jobs does not dilute them:
+- generation per frame and view, at 96 and 160 pixels: a slice of the tiny profile's
+  executions (one task, its shifted domain) simulated, rendered and encoded;
+- the backbone per frame at 160 pixels: those videos read by EfficientNet-Lite0's grid,
+  the network the default profile's propositions run on;
+- training per cell and per video-epoch of each features model: its settings in the default
+  profile (one training) on a synthetic feature tree of the propositions' size, at two epoch
+  counts; the line through them gives the cost of a cell whatever its length.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import fields, replace
+
+import pytest
+import torch
+from test_data import BACKBONE, ENCODER, make_feature_tree
+
+from timid.benchmarks import record
+from timid.costs import STAGES
+from timid.engine import Run, train
+from timid.features.cache import backbone_for, extract_dataset
+from timid.features.config import FeatureConfig
+from timid.models import get_model
+from timid.profiles import get_profile
+from timid.sim.generate import generate_dataset
+
+SIZES = (96, 160)
+MODELS = ("timid", "timid_pseudo", "pel4vad", "lstm_ae")
+EPOCHS = (2, 6)
+PER_SPLIT = {"train": 24, "val": 8, "test": 8}
+
+
+def _slice(size: int):
+    tiny = get_profile("tiny")
+    return replace(tiny, dataset=replace(tiny.dataset, tasks=("mutex",), image_size=size))
+
+
+def cpu_seconds(function, *args, **kwargs) -> tuple[float, object]:
+    """This process's CPU-seconds in ``function(*args, **kwargs)``, and its result."""
+    start = time.process_time()
+    out = function(*args, **kwargs)
+    return time.process_time() - start, out
+
+
+def training_settings(model: str, epochs: int) -> dict:
+    cls = get_model(model)
+    names = {f.name for f in fields(cls.settings(get_profile("default")))}
+    return {"epochs": epochs} | ({"restarts": 1, "max_restarts": None} if "restarts" in names else {})
+
+
+@pytest.mark.benchmark
+def test_unit_costs_of_the_cost_model(tmp_path):
+    torch.set_num_threads(1)
+    render, backbone = {}, None
+    for size in SIZES:
+        profile = _slice(size)
+        seconds, manifest = cpu_seconds(generate_dataset, profile, root=tmp_path / str(size), seed=0,
+                                        workers=1, progress=False)
+        frame_views = sum(ep.n_frames * len(ep.views) for ep in manifest.episodes)
+        render[str(size)] = seconds / frame_views
+        if size == get_profile("default").features.input_size:
+            config = FeatureConfig(backbone="efficientnet_lite0_grid", input_size=size)
+            seconds, summary = cpu_seconds(extract_dataset, manifest.name, config,
+                                           root=tmp_path / str(size), progress=False, threads=1)
+            backbone = {"input_size": size, "seconds": seconds / summary["backbone_frames"],
+                        "frames_per_segment": backbone_for(config).frames_per_segment}
+    tree = tmp_path / "features"
+    make_feature_tree(tree, dim=256, text_dim=384, per_split=PER_SPLIT)
+    training = {}
+    for model in MODELS:
+        spent = []
+        for epochs in EPOCHS:
+            run = Run("synth", "mutex", model=model, profile="default", backbone=BACKBONE,
+                      prompt_encoder=ENCODER, settings=training_settings(model, epochs))
+            seconds, _ = cpu_seconds(train, run, out=tmp_path / "runs" / f"{model}{epochs}",
+                                     data_root=tree, progress=False)
+            spent.append(seconds)
+        per_epoch = (spent[1] - spent[0]) / (EPOCHS[1] - EPOCHS[0])
+        training[model] = {"video_epoch_seconds": per_epoch / PER_SPLIT["train"],
+                           "cell_seconds": max(spent[0] - per_epoch * EPOCHS[0], 0.0)}
+    figures = {"render": render, "backbone": backbone, "training": training, "threads": 1,
+               "cores": os.cpu_count(),
+               "stages": list(STAGES)}
+    record("unit_costs", figures)
+    print(figures)
+    assert all(cost > 0 for cost in render.values()) and backbone["seconds"] > 0

@@ -1,0 +1,108 @@
+"""The cost model of `timid reproduce --plan` (timid.costs): the work it counts is what the
+pipeline does, its times follow from the unit costs, and --plan runs nothing."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from timid import costs
+from timid.cli import main
+from timid.errors import TimidError
+from timid.experiments import chapters
+from timid.features.segments import SEGMENT_LENGTH
+from timid.io import read_json
+from timid.paths import REPO_ROOT
+from timid.profiles import get_profile
+
+UNITS = {"render": {"96": 1e-3, "160": 2e-3}, "backbone": {"input_size": 160, "seconds": 4e-3},
+         "training": {model: {"video_epoch_seconds": 1e-3, "cell_seconds": 2.0}
+                      for model in ("timid", "timid_pseudo", "pel4vad", "lstm_ae")},
+         "measured_at": "then", "cores": 2}
+
+
+def by_stage(profile: str, units=None) -> dict[str, costs.StageWork]:
+    return {stage.stage: stage for stage in costs.stage_work(profile, units)}
+
+
+def test_the_counted_work_is_that_of_the_committed_default_dataset():
+    committed = read_json(REPO_ROOT / "data_manifests" / "default.json")
+    episodes = committed["episodes"]
+    profile = get_profile("default")
+    work = by_stage("default")
+    arm = profile.arm.episodes
+    assert work["generation"].counts["episodes"] == len(episodes) + arm
+    videos = sum(len(ep["views"]) for ep in episodes)
+    assert work["extraction"].counts["videos"] == videos + arm * len(profile.arm.views)
+    frame_views = sum(ep["n_frames"] * len(ep["views"]) for ep in episodes)
+    counted = work["generation"].counts["frames rendered (a view)"]
+    arm_frames = round(costs.ARM_SECONDS * profile.arm.fps) * arm * len(profile.arm.views)
+    assert counted - arm_frames == pytest.approx(frame_views, rel=0.1)  # lengths drawn around the mean
+    segments = sum(ep["n_frames"] // SEGMENT_LENGTH * len(ep["views"]) for ep in episodes)
+    assert work["extraction"].counts["segments"] > 0.85 * segments
+
+
+def test_every_cell_of_the_books_grids_is_counted_once_and_the_ladders_twice():
+    cells = costs.grid_cells("default")
+    assert len(cells) == len(set(cells)) + len(chapters.ladder("default"))
+    assert set(chapters.comparison("default")[0]) <= set(cells)
+    training = by_stage("default")["training"]
+    assert training.counts["cells"] == len(cells) == training.jobs
+    restarts = get_profile("default").train.restarts
+    assert training.counts["trainings"] > training.counts["cells"]  # TIMID's restarts
+    assert training.counts["trainings"] <= restarts * training.counts["cells"]
+
+
+def test_times_follow_from_the_unit_costs():
+    work = by_stage("default", UNITS)
+    frames = work["generation"].counts["frames rendered (a view)"]
+    arm_frames = round(costs.ARM_SECONDS * 8) * 60 * 3
+    # the multi-robot videos at 160 px, the arm's at its 160 px too: 2e-3 a frame-view
+    assert work["generation"].cpu_seconds == pytest.approx(2e-3 * frames)
+    assert work["generation"].parts["default-arm"] == pytest.approx(2e-3 * arm_frames)
+    assert work["extraction"].cpu_seconds == pytest.approx(
+        4e-3 * work["extraction"].counts["backbone frames"])
+    training = work["training"]
+    assert training.cpu_seconds == pytest.approx(
+        2.0 * training.counts["trainings"] + 1e-3 * training.counts["video-epochs"])
+    assert training.wall_seconds(2) == pytest.approx(training.cpu_seconds / 2)
+    assert training.wall_seconds(10 ** 6) == pytest.approx(training.cpu_seconds / training.jobs)
+
+
+def test_render_cost_is_linear_in_the_pixels_through_the_measured_sizes():
+    assert costs.render_cost(UNITS, 96) == pytest.approx(1e-3)
+    assert costs.render_cost(UNITS, 160) == pytest.approx(2e-3)
+    between = 1e-3 + 1e-3 * (128 ** 2 - 96 ** 2) / (160 ** 2 - 96 ** 2)
+    assert costs.render_cost(UNITS, 128) == pytest.approx(between)
+    assert costs.backbone_cost(UNITS, 320) == pytest.approx(16e-3)
+
+
+def test_a_model_without_a_training_cost_is_named():
+    units = json.loads(json.dumps(UNITS))
+    del units["training"]["pel4vad"]
+    with pytest.raises(TimidError, match="'pel4vad'"):
+        costs.stage_work("tiny", units)
+
+
+def test_the_plan_table_sums_the_stages():
+    table = costs.plan_table(costs.stage_work("tiny", UNITS), cores=(2, 16))
+    assert list(table["stage"]) == [*costs.STAGES, "all"]
+    body, total = table.iloc[:-1], table.iloc[-1]
+    assert total["CPU min (one core)"] == pytest.approx(body["CPU min (one core)"].sum())
+    assert (body["wall min, 16 cores"] <= body["wall min, 2 cores"]).all()
+
+
+def test_plan_prints_the_work_and_runs_nothing(tmp_path, monkeypatch, capsys):
+    results = tmp_path / "benchmarks.json"
+    results.write_text(json.dumps({"sections": {"unit_costs": UNITS}}))
+    monkeypatch.setenv("TIMID_BENCHMARKS", str(results))
+    data = tmp_path / "data"
+    assert main(["reproduce", "--profile", "paper", "--plan", "--data-root", str(data)]) == 0
+    out = capsys.readouterr().out
+    assert "1,323 episodes" in out and "wall min, 64 cores" in out and "measured then" in out
+    assert not data.exists()
+    monkeypatch.setenv("TIMID_BENCHMARKS", str(tmp_path / "none.json"))
+    monkeypatch.setattr(costs, "UNIT_COSTS", tmp_path / "none_either.json")
+    assert costs.load_unit_costs() is None
+    assert "times not estimated" in "\n".join(costs.plan_lines("tiny"))

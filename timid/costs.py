@@ -1,0 +1,226 @@
+"""What ``timid reproduce --profile P`` will do, stage by stage, and how long it should take.
+
+:func:`stage_work` counts a profile's work without running anything: **generation** (its
+multi-robot dataset from the plan of every execution, the robot-arm dataset; frames rendered
+a view), **extraction** (the videos of both datasets, the backbone frames their segments
+take) and **training** (every cell of the book's grids, :mod:`timid.experiments.chapters`
+and :mod:`timid.experiments.multitask`, with their restarts and epochs: video-epochs). The
+unit costs are CPU-seconds of one core per unit, measured by ``make benchmark``
+(``tests/benchmarks/test_unit_costs.py``, section ``unit_costs`` of the results file, kept
+in ``book/tables/unit_costs.json`` by :func:`timid.benchmarks.write_page`): generation per
+frame and view at two image sizes (linear in the pixels between and beyond), the backbone
+per frame at its measured input size (scaled by the pixels), training per video-epoch and
+per cell of each model. A stage's jobs (episodes, videos, cells) are independent, so its
+wall time on ``cores`` is its CPU time over ``min(cores, jobs)``: an ideal that a shared
+file system, start-up and a stage's longest job keep real runs above.
+
+Frames a view: an execution lasts the profile's ``episode_seconds`` on average (its lengths
+are drawn around it), an arm episode :data:`ARM_SECONDS` (its script's pace, measured).
+"""
+
+from __future__ import annotations
+
+import os
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from timid.benchmarks import UNIT_COSTS, results_path
+from timid.errors import TimidError
+from timid.features.segments import SEGMENT_LENGTH
+from timid.io import read_json
+
+#: The mean length of an arm episode in seconds: 7.55 s over the 60 episodes of the default
+#: profile's arm dataset (5.9-10.4 s), set by the script's pace, not by the profile.
+ARM_SECONDS = 7.55
+STAGES = ("generation", "extraction", "training")
+
+
+@dataclass(frozen=True)
+class StageWork:
+    """One stage's work: what it makes (``counts``, for people), its CPU-seconds of one core
+    (``None`` without unit costs) and its independent jobs (``jobs``)."""
+
+    stage: str
+    counts: dict[str, int]
+    cpu_seconds: float | None
+    jobs: int
+    parts: dict[str, float] = field(default_factory=dict)  # CPU-seconds per dataset or model
+
+    def wall_seconds(self, cores: int) -> float | None:
+        """The stage's wall time on ``cores``, its jobs spread evenly (an ideal)."""
+        if self.cpu_seconds is None:
+            return None
+        return self.cpu_seconds / max(1, min(cores, self.jobs))
+
+
+def load_unit_costs(path: str | os.PathLike | None = None) -> dict[str, Any] | None:
+    """The unit costs of the benchmark results file when it has them, else of the committed
+    table (:data:`UNIT_COSTS`); ``None`` when neither exists."""
+    results = Path(path) if path else results_path()
+    if results.is_file():
+        section = read_json(results).get("sections", {}).get("unit_costs")
+        if section:
+            return section
+    return read_json(UNIT_COSTS) if UNIT_COSTS.is_file() else None
+
+
+def render_cost(costs: dict[str, Any], size: int) -> float:
+    """CPU-seconds to simulate, render and encode one frame of one view at ``size`` pixels:
+    the line through the two measured sizes, in pixels."""
+    (small, low), (large, high) = sorted((int(s), float(c)) for s, c in costs["render"].items())
+    slope = (high - low) / (large ** 2 - small ** 2)
+    return max(low + slope * (size ** 2 - small ** 2), 0.0)
+
+
+def backbone_cost(costs: dict[str, Any], input_size: int) -> float:
+    """CPU-seconds of one backbone frame at ``input_size``: the measured one, by the pixels."""
+    measured = costs["backbone"]
+    return float(measured["seconds"]) * (input_size / int(measured["input_size"])) ** 2
+
+
+def _datasets(profile) -> list[dict[str, Any]]:
+    """The profile's generated datasets: per dataset its executions with their split, views
+    and frames a view."""
+    from timid.sim.arm.config import dataset_name
+    from timid.sim.arm.jobs import plan_arm_jobs
+    from timid.sim.episodes import plan_jobs
+    from timid.sim.record import SHIFTED_VIEWS
+
+    data, arm = profile.dataset, profile.arm
+    frames = round(data.episode_seconds * data.fps)
+    robots = [{"task": job.task, "split": job.split, "domain": job.domain, "frames": frames,
+               "views": len(data.views if job.domain == "sim" else SHIFTED_VIEWS)}
+              for job in plan_jobs(data, 0)]
+    arm_frames = round(ARM_SECONDS * arm.fps)
+    arms = [{"task": "grasp", "split": job.split, "domain": "sim", "frames": arm_frames,
+             "views": len(arm.views)} for job in plan_arm_jobs(arm, 0)]
+    return [{"name": profile.name, "size": data.image_size, "episodes": robots},
+            {"name": dataset_name(profile.name), "size": arm.image_size, "episodes": arms}]
+
+
+def _generation(datasets, costs) -> StageWork:
+    counts, parts, cpu = Counter(), {}, 0.0
+    for dataset in datasets:
+        frame_views = sum(ep["frames"] * ep["views"] for ep in dataset["episodes"])
+        counts["episodes"] += len(dataset["episodes"])
+        counts["frames rendered (a view)"] += frame_views
+        if costs:
+            parts[dataset["name"]] = frame_views * render_cost(costs, dataset["size"])
+            cpu += parts[dataset["name"]]
+    return StageWork("generation", dict(counts), cpu if costs else None,
+                     sum(len(d["episodes"]) for d in datasets), parts)
+
+
+def _extraction(datasets, features, costs) -> StageWork:
+    counts, parts = Counter(), {}
+    per_frame = backbone_cost(costs, features.input_size) if costs else None
+    for dataset in datasets:
+        segments = sum(ep["frames"] // SEGMENT_LENGTH * ep["views"] for ep in dataset["episodes"])
+        frames = segments * features.frames_per_segment * features.crops
+        counts["videos"] += sum(ep["views"] for ep in dataset["episodes"])
+        counts["segments"] += segments
+        counts["backbone frames"] += frames
+        if costs:
+            parts[dataset["name"]] = frames * per_frame
+    return StageWork("extraction", dict(counts), sum(parts.values()) if costs else None,
+                     counts["videos"], parts)
+
+
+def grid_cells(profile: str) -> list:
+    """Every distinct training cell of the book's chapters at ``profile`` (the signal
+    ladder's cells twice: on the profile's backbone and on the trace)."""
+    from timid.experiments import chapters, multitask
+
+    cells = (chapters.comparison(profile)[0] + chapters.ablation(profile)
+             + chapters.releases(profile) + chapters.shuffled(profile) + chapters.arm(profile)[0]
+             + multitask.prompt_cells(profile) + multitask.normal_only_cells(profile))
+    return list(dict.fromkeys(cells)) + chapters.ladder(profile)
+
+
+def _train_videos(datasets, dataset: str, task: str) -> int:
+    """The training videos of a cell: its dataset's training executions of the tasks its key
+    trains on, a video a view (a shuffled-time dataset is its source's, reordered)."""
+    from timid.experiments.shuffle import SUFFIX
+    from timid.tasksets import parse
+
+    source = dataset.removesuffix(SUFFIX)
+    episodes = next(d["episodes"] for d in datasets if d["name"] == source)
+    tasks = parse(task, sorted({ep["task"] for ep in episodes})).train
+    return sum(ep["views"] for ep in episodes
+               if ep["split"] == "train" and ep["domain"] == "sim" and ep["task"] in tasks)
+
+
+def _training(profile, datasets, costs) -> StageWork:
+    from timid.models import get_model
+
+    counts, parts, cpu = Counter(), Counter(), 0.0
+    cells = grid_cells(profile.name)
+    for cell in cells:
+        cls = get_model(cell.model)
+        recipe = cls.training_recipe(cls.settings(profile), cell.variant, cell.task)
+        trainings = getattr(recipe, "restarts", 1) if recipe is not None else 1
+        epochs = recipe.epochs if recipe is not None else 0
+        video_epochs = trainings * epochs * _train_videos(datasets, cell.dataset, cell.task)
+        counts["cells"] += 1
+        counts["trainings"] += trainings
+        counts["video-epochs"] += video_epochs
+        if costs:
+            unit = costs["training"].get(cell.model)
+            if unit is None:
+                raise TimidError(f"the unit costs have no training cost of model {cell.model!r}: "
+                                 "run make benchmark")
+            seconds = trainings * unit["cell_seconds"] + video_epochs * unit["video_epoch_seconds"]
+            parts[cell.model] += seconds
+            cpu += seconds
+    return StageWork("training", dict(counts), cpu if costs else None, len(cells), dict(parts))
+
+
+def stage_work(profile_name: str, costs: dict[str, Any] | None = None) -> list[StageWork]:
+    """The work of each stage of ``timid reproduce --profile profile_name`` (CPU-seconds from
+    ``costs``, :func:`load_unit_costs`'s, when given)."""
+    from timid.profiles import get_profile
+
+    profile = get_profile(profile_name)
+    datasets = _datasets(profile)
+    return [_generation(datasets, costs), _extraction(datasets, profile.features, costs),
+            _training(profile, datasets, costs)]
+
+
+def plan_table(stages: list[StageWork], cores: tuple[int, ...]) -> pd.DataFrame:
+    """One row a stage: its work in words, its CPU time on one core and its wall time on each
+    of ``cores`` (minutes), and a total row."""
+    rows = []
+    for stage in stages:
+        row = {"stage": stage.stage, "work": ", ".join(f"{v:,} {k}" for k, v in stage.counts.items()),
+               "CPU min (one core)": None if stage.cpu_seconds is None else stage.cpu_seconds / 60}
+        for n in cores:
+            wall = stage.wall_seconds(n)
+            row[f"wall min, {n} cores"] = None if wall is None else wall / 60
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    if all(stage.cpu_seconds is not None for stage in stages):
+        total = {"stage": "all", "work": ""} | table.drop(columns=["stage", "work"]).sum().to_dict()
+        table = pd.concat([table, pd.DataFrame([total])], ignore_index=True)
+    return table
+
+
+def plan_lines(profile_name: str, cores: tuple[int, ...] | None = None) -> list[str]:
+    """What ``timid reproduce --plan`` prints: the table of :func:`plan_table` for this
+    machine's cores (and 16 and 64), or the work alone when no unit costs were measured."""
+    costs = load_unit_costs()
+    cores = cores or tuple(sorted({os.cpu_count() or 1, 16, 64}))
+    table = plan_table(stage_work(profile_name, costs), cores)
+    lines = [f"timid reproduce --profile {profile_name}: the work of each stage"]
+    if costs is None:
+        lines.append("(no unit costs: make benchmark measures them; times not estimated)")
+        table = table[["stage", "work"]]
+    else:
+        lines.append(f"(unit costs measured {costs.get('measured_at', '?')} on "
+                     f"{costs.get('cores', '?')} cores; wall times assume the stage's jobs "
+                     "spread evenly over the cores, notebooks and the site not counted)")
+    lines.append(table.to_string(index=False, float_format=lambda v: f"{v:,.1f}", na_rep=""))
+    return lines
