@@ -106,3 +106,25 @@ def test_plan_prints_the_work_and_runs_nothing(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(costs, "UNIT_COSTS", tmp_path / "none_either.json")
     assert costs.load_unit_costs() is None
     assert "times not estimated" in "\n".join(costs.plan_lines("tiny"))
+
+
+def test_measured_stage_times_are_read_from_the_executed_notebooks_and_set_against_the_model(tmp_path):
+    from timid.book import EXECUTED_DIR
+
+    folder = tmp_path / "run" / EXECUTED_DIR
+    folder.mkdir(parents=True)
+    for name, seconds in (("01_dataset", 60.0), ("02_features", 30.0), ("03_train_mutex", 100.0),
+                          ("03_train_ordering", 20.0), ("results", 5.0), ("intro", 999.0)):
+        (folder / f"{name}.ipynb").write_text(json.dumps(
+            {"cells": [], "metadata": {"timid": {"seconds": seconds}}}))
+    assert costs.measured_stages(tmp_path / "run") == {
+        "generation": 60.0, "extraction": 30.0, "training": 125.0}  # the site's pages not counted
+    table = costs.record_measured("tiny", tmp_path / "run", "here", table=tmp_path / "measured.csv")
+    again = costs.record_measured("tiny", tmp_path / "run", "again", table=tmp_path / "measured.csv")
+    assert len(table) == len(again) == 3 and set(again["note"]) == {"again"}  # replaced, not added
+    compared = costs.comparison_table(again, UNITS).set_index("stage")
+    predicted = by_stage("tiny", UNITS)["generation"].wall_seconds(int(again["cores"][0])) / 60
+    assert compared.loc["generation", "predicted min"] == pytest.approx(predicted)
+    assert compared.loc["generation", "measured / predicted"] == pytest.approx(1.0 / predicted)
+    page = costs.render_page(UNITS, again)
+    assert "## Predicted against measured" in page and "| paper | training |" in page

@@ -28,6 +28,7 @@ from typing import Any
 
 import pandas as pd
 
+from timid import paths
 from timid.benchmarks import UNIT_COSTS, results_path
 from timid.errors import TimidError
 from timid.features.segments import SEGMENT_LENGTH
@@ -224,3 +225,140 @@ def plan_lines(profile_name: str, cores: tuple[int, ...] | None = None) -> list[
                      "spread evenly over the cores, notebooks and the site not counted)")
     lines.append(table.to_string(index=False, float_format=lambda v: f"{v:,.1f}", na_rep=""))
     return lines
+
+
+# -- against measured runs ------------------------------------------------------------------------
+#: The notebooks that hold each stage in ``timid reproduce`` (by stem): 01 generates both
+#: datasets, 02 extracts their features, the rest train and test the grids' cells.
+STAGE_NOTEBOOKS = {
+    "generation": ("01_dataset",),
+    "extraction": ("02_features",),
+    "training": ("03_train", "04_sim2real", "05_ablations", "06_baselines", "07_qualitative",
+                 "08_multitask", "09_signal", "results"),
+}
+MEASURED = paths.REPO_ROOT / "book" / "tables" / "measured_stages.csv"
+PAGE = paths.REPO_ROOT / "book" / "cost_model.md"
+PROJECTED_CORES = (2, 16, 64)
+
+
+def measured_stages(out: str | os.PathLike) -> dict[str, float]:
+    """Wall seconds of each stage in the run of ``timid reproduce --out out``: the times its
+    executed notebooks record (:func:`timid.book.write_timings` reads the same)."""
+    from timid.book import EXECUTED_DIR, every_run
+
+    folder = Path(out) / EXECUTED_DIR
+    seconds = dict.fromkeys(STAGES, 0.0)
+    for run in every_run():
+        copy = folder / f"{run.name}.ipynb"
+        stage = next((s for s, stems in STAGE_NOTEBOOKS.items() if run.stem in stems), None)
+        if stage is None or not copy.is_file():
+            continue
+        stamp = read_json(copy).get("metadata", {}).get("timid", {})
+        seconds[stage] += float(stamp.get("seconds", 0.0))
+    return seconds
+
+
+def record_measured(profile: str, out: str | os.PathLike, note: str = "",
+                    table: Path = MEASURED) -> pd.DataFrame:
+    """Put the stage times of the run in ``out`` into the committed table of measured runs,
+    replacing that profile's rows."""
+    import time
+
+    from timid.io import atomic_write_text
+
+    rows = [{"profile": profile, "stage": stage, "seconds": round(seconds, 1),
+             "cores": os.cpu_count(), "measured_at": time.strftime("%Y-%m-%d"), "note": note}
+            for stage, seconds in measured_stages(out).items()]
+    old = pd.read_csv(table) if table.is_file() else pd.DataFrame(columns=list(rows[0]))
+    merged = pd.concat([old[old["profile"] != profile], pd.DataFrame(rows)], ignore_index=True)
+    atomic_write_text(table, merged.to_csv(index=False))
+    return merged
+
+
+def comparison_table(measured: pd.DataFrame, costs: dict[str, Any]) -> pd.DataFrame:
+    """Per measured profile and stage: the predicted wall minutes on the measured machine's
+    cores, the measured ones and their ratio."""
+    rows = []
+    for profile, runs in measured.groupby("profile", sort=False):
+        stages = {s.stage: s for s in stage_work(profile, costs)}
+        for run in runs.itertuples():
+            predicted = stages[run.stage].wall_seconds(int(run.cores))
+            rows.append({"profile": profile, "stage": run.stage,
+                         "predicted min": predicted / 60, "measured min": run.seconds / 60,
+                         "measured / predicted": run.seconds / predicted if predicted else None,
+                         "note": run.note if isinstance(run.note, str) else ""})
+    return pd.DataFrame(rows)
+
+
+def _markdown(table: pd.DataFrame) -> list[str]:
+    def cell(value) -> str:
+        return f"{value:,.2f}" if isinstance(value, float) else str(value)
+
+    return ["| " + " | ".join(table.columns) + " |", "| " + " | ".join("---" for _ in table.columns) + " |",
+            *("| " + " | ".join(cell(v) for v in row) + " |" for row in table.itertuples(index=False))]
+
+
+def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
+    """The site's cost-model page: the unit costs, the model against measured runs, and every
+    profile's projected wall time."""
+    units = pd.DataFrame(
+        [{"unit": f"generation, a frame of a view at {size} px", "CPU s": float(c)}
+         for size, c in sorted(costs["render"].items(), key=lambda kv: int(kv[0]))]
+        + [{"unit": f"backbone, a frame at {costs['backbone']['input_size']} px",
+            "CPU s": float(costs["backbone"]["seconds"])}]
+        + [{"unit": f"training {model}, a cell / a video-epoch",
+            "CPU s": f"{u['cell_seconds']:.2f} / {u['video_epoch_seconds'] * 1e3:.3f} ms"}
+           for model, u in costs["training"].items()])
+    lines = ["# Cost model", "",
+             "`timid reproduce --profile P --plan` counts the work of each stage and prices it with "
+             "the unit costs below, CPU-seconds of one core measured by `make benchmark` "
+             f"(`tests/benchmarks/test_unit_costs.py`, {costs.get('measured_at', '?')}). A stage's "
+             "wall time is its CPU time over the cores it can use (its jobs: episodes, videos, "
+             "training cells), an ideal: start-up, a stage's longest job and the notebooks' own "
+             "work (figures, tests of every cell) keep a real run above it.", "",
+             "## Unit costs", "", *_markdown(units), ""]
+    if len(measured):
+        lines += ["## Predicted against measured", "",
+                  "Measured: the wall time of the notebooks that hold each stage in a run of "
+                  "`timid reproduce` (generation: 01, extraction: 02, training: 03-09 and the "
+                  "results page), from `book/tables/measured_stages.csv`.", "",
+                  *_markdown(comparison_table(measured, costs)), ""]
+    lines += ["## Projected wall time", "",
+              "Hours, every stage's jobs spread evenly over the cores (a cluster of that many "
+              "worker cores, `--executor dask`).", ""]
+    rows = []
+    for profile in ("tiny", "default", "paper"):
+        for stage in stage_work(profile, costs):
+            rows.append({"profile": profile, "stage": stage.stage,
+                         **{f"{n} cores": stage.wall_seconds(n) / 3600 for n in PROJECTED_CORES}})
+    lines += [*_markdown(pd.DataFrame(rows)), ""]
+    return "\n".join(lines)
+
+
+def write_page(page: Path = PAGE) -> Path:
+    """:func:`render_page` from the unit costs and the table of measured runs."""
+    from timid.io import atomic_write_text
+
+    costs = load_unit_costs()
+    if costs is None:
+        raise TimidError("no unit costs measured yet: run make benchmark first")
+    measured = pd.read_csv(MEASURED) if MEASURED.is_file() else pd.DataFrame()
+    atomic_write_text(page, render_page(costs, measured))
+    return page
+
+
+def main(argv=None) -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(description="the cost model's page, and measured runs for it")
+    parser.add_argument("--record", metavar="OUT", help="record the stage times of the run in OUT first")
+    parser.add_argument("--profile", default="default", help="the profile of --record's run")
+    parser.add_argument("--note", default="", help="what --record's table row says of the run")
+    args = parser.parse_args(argv)
+    if args.record:
+        record_measured(args.profile, args.record, args.note)
+    print(f"wrote {write_page()}")
+
+
+if __name__ == "__main__":
+    main()
