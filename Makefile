@@ -24,11 +24,13 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -m "not benchmark"
 
-## Speed targets (tests/benchmarks): results into outputs/benchmarks.json, then the book's
-## performance page (book/performance.md) from them, also when a target is missed.
+## Speed targets and the cost model's unit costs (tests/benchmarks): results into
+## outputs/benchmarks.json, then the book's performance page (book/performance.md, with
+## book/tables/unit_costs.json) and cost-model page (book/cost_model.md) from them, also when a
+## target is missed.
 benchmark: $(STAMP)
 	$(BIN)/python -m pytest -m benchmark tests/benchmarks -s; status=$$?; \
-	  $(BIN)/python -m timid.benchmarks && exit $$status
+	  $(BIN)/python -m timid.benchmarks && $(BIN)/python -m timid.costs && exit $$status
 
 ## Mutation testing of the core modules ([tool.mutmut] in pyproject.toml; slow, not in CI):
 ## the score per module and every surviving mutant. One OpenMP thread: mutmut forks a child per
