@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from timid import costs
@@ -16,7 +17,7 @@ from timid.io import read_json
 from timid.paths import REPO_ROOT
 from timid.profiles import get_profile
 
-UNITS = {"render": {"96": 1e-3, "160": 2e-3}, "backbone": {"input_size": 160, "seconds": 4e-3},
+UNITS = {"render": {"96": 1e-3, "160": 2e-3}, "backbone": {"160": 4e-3},
          "training": {model: {"video_epoch_seconds": 1e-3, "cell_seconds": 2.0}
                       for model in ("timid", "timid_pseudo", "pel4vad", "lstm_ae")},
          "measured_at": "then", "cores": 2}
@@ -70,12 +71,15 @@ def test_times_follow_from_the_unit_costs():
     assert training.wall_seconds(10 ** 6) == pytest.approx(training.cpu_seconds / training.jobs)
 
 
-def test_render_cost_is_linear_in_the_pixels_through_the_measured_sizes():
+def test_costs_are_linear_in_the_pixels_through_the_measured_sizes():
     assert costs.render_cost(UNITS, 96) == pytest.approx(1e-3)
     assert costs.render_cost(UNITS, 160) == pytest.approx(2e-3)
     between = 1e-3 + 1e-3 * (128 ** 2 - 96 ** 2) / (160 ** 2 - 96 ** 2)
     assert costs.render_cost(UNITS, 128) == pytest.approx(between)
-    assert costs.backbone_cost(UNITS, 320) == pytest.approx(16e-3)
+    assert costs.backbone_cost(UNITS, 320) == pytest.approx(16e-3)  # one size: by the pixels
+    three = {"96": 1.0, "160": 2.0, "224": 3.5}  # least squares through three
+    line = np.polyfit(np.array([96, 160, 224]) ** 2, [1.0, 2.0, 3.5], 1)
+    assert costs.by_pixels(three, 192) == pytest.approx(np.polyval(line, 192 ** 2))
 
 
 def test_a_model_without_a_training_cost_is_named():

@@ -8,9 +8,9 @@ and :mod:`timid.experiments.multitask`, with their restarts and epochs: video-ep
 unit costs are CPU-seconds of one core per unit, measured by ``make benchmark``
 (``tests/benchmarks/test_unit_costs.py``, section ``unit_costs`` of the results file, kept
 in ``book/tables/unit_costs.json`` by :func:`timid.benchmarks.write_page`): generation per
-frame and view at two image sizes (linear in the pixels between and beyond), the backbone
-per frame at its measured input size (scaled by the pixels), training per video-epoch and
-per cell of each model. A stage's jobs (episodes, videos, cells) are independent, so its
+frame and view and the backbone per frame, each at several image sizes (the paper's among
+them: a slice of its executions at full length, :func:`by_pixels` in between and beyond),
+training per video-epoch and per cell of each model. A stage's jobs (episodes, videos, cells) are independent, so its
 wall time on ``cores`` is its CPU time over ``min(cores, jobs)``: an ideal that a shared
 file system, start-up and a stage's longest job keep real runs above.
 
@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from timid import paths
@@ -69,18 +70,26 @@ def load_unit_costs(path: str | os.PathLike | None = None) -> dict[str, Any] | N
     return read_json(UNIT_COSTS) if UNIT_COSTS.is_file() else None
 
 
+def by_pixels(measured: dict[str, float], size: int) -> float:
+    """A cost measured at several image sizes (``{"160": seconds, ...}``) at ``size``: the
+    least-squares line in the pixels (``a + b * size**2``) through the measurements; one
+    measurement scales with the pixels."""
+    sizes = np.array([int(s) for s in measured], dtype=float)
+    seconds = np.array([float(c) for c in measured.values()])
+    if len(sizes) == 1:
+        return float(seconds[0] * (size / sizes[0]) ** 2)
+    slope, intercept = np.polyfit(sizes ** 2, seconds, 1)
+    return max(float(intercept + slope * size ** 2), 0.0)
+
+
 def render_cost(costs: dict[str, Any], size: int) -> float:
-    """CPU-seconds to simulate, render and encode one frame of one view at ``size`` pixels:
-    the line through the two measured sizes, in pixels."""
-    (small, low), (large, high) = sorted((int(s), float(c)) for s, c in costs["render"].items())
-    slope = (high - low) / (large ** 2 - small ** 2)
-    return max(low + slope * (size ** 2 - small ** 2), 0.0)
+    """CPU-seconds to simulate, render and encode one frame of one view at ``size`` pixels."""
+    return by_pixels(costs["render"], size)
 
 
 def backbone_cost(costs: dict[str, Any], input_size: int) -> float:
-    """CPU-seconds of one backbone frame at ``input_size``: the measured one, by the pixels."""
-    measured = costs["backbone"]
-    return float(measured["seconds"]) * (input_size / int(measured["input_size"])) ** 2
+    """CPU-seconds of one backbone frame (one crop) at ``input_size``."""
+    return by_pixels(costs["backbone"], input_size)
 
 
 def _datasets(profile) -> list[dict[str, Any]]:
@@ -304,8 +313,8 @@ def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
     units = pd.DataFrame(
         [{"unit": f"generation, a frame of a view at {size} px", "CPU s": float(c)}
          for size, c in sorted(costs["render"].items(), key=lambda kv: int(kv[0]))]
-        + [{"unit": f"backbone, a frame at {costs['backbone']['input_size']} px",
-            "CPU s": float(costs["backbone"]["seconds"])}]
+        + [{"unit": f"backbone, a frame at {size} px", "CPU s": float(c)}
+           for size, c in sorted(costs["backbone"].items(), key=lambda kv: int(kv[0]))]
         + [{"unit": f"training {model}, a cell / a video-epoch",
             "CPU s": f"{u['cell_seconds']:.2f} / {u['video_epoch_seconds'] * 1e3:.3f} ms"}
            for model, u in costs["training"].items()])
