@@ -99,8 +99,13 @@ def test_the_plan_table_sums_the_stages():
 
 def test_plan_prints_the_work_and_runs_nothing(tmp_path, monkeypatch, capsys):
     results = tmp_path / "benchmarks.json"
-    results.write_text(json.dumps({"sections": {"unit_costs": UNITS}}))
+    video = {key: UNITS[key] for key in ("render", "backbone", "cores")} | {"measured_at": "then"}
+    training = {"training": UNITS["training"], "measured_at": "before"}
+    results.write_text(json.dumps({"sections": {costs.VIDEO_SECTION: video,
+                                                costs.TRAINING_SECTION: training}}))
     monkeypatch.setenv("TIMID_BENCHMARKS", str(results))
+    assert costs.load_unit_costs() == costs.unit_costs_of(read_json(results))
+    assert costs.load_unit_costs()["training"] == UNITS["training"]
     data = tmp_path / "data"
     assert main(["reproduce", "--profile", "paper", "--plan", "--data-root", str(data)]) == 0
     out = capsys.readouterr().out

@@ -222,7 +222,7 @@ def render_page(results: dict[str, Any], figure: str | None = None) -> str:
 
 
 PAGE = REPO_ROOT / "book" / "performance.md"
-#: The unit costs of the cost model (:mod:`timid.costs`), kept beside the page.
+#: The unit costs of the cost model (:mod:`timid.costs`, which writes them), kept here.
 UNIT_COSTS = REPO_ROOT / "book" / "tables" / "unit_costs.json"
 SCALING_FIGURE = Path("images") / "inference_scaling.png"
 
@@ -248,9 +248,6 @@ def write_page(results_file: str | os.PathLike | None = None, page: Path = PAGE)
         plt.close(fig)
         figure = SCALING_FIGURE.as_posix()
     atomic_write_text(page, render_page(results, figure) + "\n")
-    unit_costs = results.get("sections", {}).get("unit_costs")
-    if unit_costs and page == PAGE:  # the cost model's committed copy (timid.costs)
-        atomic_write_json(UNIT_COSTS, unit_costs)
     return page
 
 

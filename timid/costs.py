@@ -6,8 +6,8 @@ a view), **extraction** (the videos of both datasets, the backbone frames their 
 take) and **training** (every cell of the book's grids, :mod:`timid.experiments.chapters`
 and :mod:`timid.experiments.multitask`, with their restarts and epochs: video-epochs). The
 unit costs are CPU-seconds of one core per unit, measured by ``make benchmark``
-(``tests/benchmarks/test_unit_costs.py``, section ``unit_costs`` of the results file, kept
-in ``book/tables/unit_costs.json`` by :func:`timid.benchmarks.write_page`): generation per
+(``tests/benchmarks/test_unit_costs.py``, two sections of the results file, kept in
+``book/tables/unit_costs.json`` by :func:`write_page`): generation per
 frame and view and the backbone per frame, each at several image sizes (the paper's among
 them: a slice of its executions at full length, :func:`by_pixels` in between and beyond),
 training per video-epoch and per cell of each model. A stage's jobs (episodes, videos, cells) are independent, so its
@@ -39,6 +39,8 @@ from timid.io import read_json
 #: profile's arm dataset (5.9-10.4 s), set by the script's pace, not by the profile.
 ARM_SECONDS = 7.55
 STAGES = ("generation", "extraction", "training")
+#: The benchmark results' sections of the unit costs (``tests/benchmarks/test_unit_costs.py``).
+VIDEO_SECTION, TRAINING_SECTION = "unit_costs_video", "unit_costs_training"
 
 
 @dataclass(frozen=True)
@@ -59,14 +61,24 @@ class StageWork:
         return self.cpu_seconds / max(1, min(cores, self.jobs))
 
 
+def unit_costs_of(results: dict[str, Any]) -> dict[str, Any] | None:
+    """The unit costs in a benchmark results file's content (its :data:`VIDEO_SECTION` and
+    :data:`TRAINING_SECTION` together, dated by the later), or ``None`` without both."""
+    sections = results.get("sections", {})
+    video, training = sections.get(VIDEO_SECTION), sections.get(TRAINING_SECTION)
+    if not (video and training):
+        return None
+    return video | {"training": training["training"],
+                    "measured_at": max(video["measured_at"], training["measured_at"])}
+
+
 def load_unit_costs(path: str | os.PathLike | None = None) -> dict[str, Any] | None:
     """The unit costs of the benchmark results file when it has them, else of the committed
     table (:data:`UNIT_COSTS`); ``None`` when neither exists."""
     results = Path(path) if path else results_path()
-    if results.is_file():
-        section = read_json(results).get("sections", {}).get("unit_costs")
-        if section:
-            return section
+    measured = unit_costs_of(read_json(results)) if results.is_file() else None
+    if measured:
+        return measured
     return read_json(UNIT_COSTS) if UNIT_COSTS.is_file() else None
 
 
@@ -346,11 +358,13 @@ def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
 
 def write_page(page: Path = PAGE) -> Path:
     """:func:`render_page` from the unit costs and the table of measured runs."""
-    from timid.io import atomic_write_text
+    from timid.io import atomic_write_json, atomic_write_text
 
     costs = load_unit_costs()
     if costs is None:
         raise TimidError("no unit costs measured yet: run make benchmark first")
+    if costs != (read_json(UNIT_COSTS) if UNIT_COSTS.is_file() else None):
+        atomic_write_json(UNIT_COSTS, costs)  # the committed copy --plan falls back on
     measured = pd.read_csv(MEASURED) if MEASURED.is_file() else pd.DataFrame()
     atomic_write_text(page, render_page(costs, measured))
     return page

@@ -9,8 +9,9 @@ Measured in this process on one thread, so load from other jobs does not dilute 
   length (80 s at 30 fps, 224 pixels, three views) and read with its 16 frames a segment (one
   crop: its ten crops are ten such passes);
 - training per cell and per video-epoch of each features model: its settings in the default
-  profile (one training) on a synthetic feature tree of the propositions' size, at two epoch
-  counts; the line through them gives the cost of a cell whatever its length.
+  profile (one training) on a synthetic feature tree of the propositions' size, at 2 and 20
+  epochs; the line through them gives the cost of a cell whatever its length.
+Two sections of the results file, read together by :func:`timid.costs.load_unit_costs`.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import torch
 from test_data import BACKBONE, ENCODER, make_feature_tree
 
 from timid.benchmarks import record
-from timid.costs import STAGES
+from timid.costs import TRAINING_SECTION, VIDEO_SECTION
 from timid.engine import Run, train
 from timid.features.cache import extract_dataset
 from timid.features.config import FeatureConfig
@@ -36,7 +37,7 @@ from timid.sim.generate import code_version, generate_dataset, generation_key, m
 
 SIZES = (96, 160)  # the tiny and default profiles' image sizes
 MODELS = ("timid", "timid_pseudo", "pel4vad", "lstm_ae")
-EPOCHS = (2, 6)
+EPOCHS = (2, 20)
 PER_SPLIT = {"train": 24, "val": 8, "test": 8}
 PAPER_SLICE = 2  # executions of the paper profile's plan, full length and size: its first pair
 
@@ -83,7 +84,7 @@ def training_settings(model: str, epochs: int) -> dict:
 
 
 @pytest.mark.benchmark
-def test_unit_costs_of_the_cost_model(tmp_path):
+def test_unit_costs_of_generation_and_extraction(tmp_path):
     torch.set_num_threads(1)
     render, backbone = {}, {}
     default = get_profile("default").features
@@ -99,23 +100,31 @@ def test_unit_costs_of_the_cost_model(tmp_path):
     render[str(paper.dataset.image_size)] = seconds / frame_views(manifest)
     backbone[str(paper.features.input_size)] = extraction_cost(
         manifest, tmp_path / "paper", paper.features.input_size, paper.features.frames_per_segment)
+    figures = {"render": render, "backbone": backbone, "threads": 1, "cores": os.cpu_count(),
+               "paper_slice_frames": frame_views(manifest)}
+    record(VIDEO_SECTION, figures)
+    print(figures)
+    assert all(cost > 0 for cost in [*render.values(), *backbone.values()])
+
+
+@pytest.mark.benchmark
+def test_unit_costs_of_training(tmp_path):
+    torch.set_num_threads(1)
     tree = tmp_path / "features"
     make_feature_tree(tree, dim=256, text_dim=384, per_split=PER_SPLIT)
     training = {}
     for model in MODELS:
-        spent = []
+        spent = {}
         for epochs in EPOCHS:
             run = Run("synth", "mutex", model=model, profile="default", backbone=BACKBONE,
                       prompt_encoder=ENCODER, settings=training_settings(model, epochs))
-            seconds, _ = cpu_seconds(train, run, out=tmp_path / "runs" / f"{model}{epochs}",
-                                     data_root=tree, progress=False)
-            spent.append(seconds)
-        per_epoch = (spent[1] - spent[0]) / (EPOCHS[1] - EPOCHS[0])
+            spent[epochs], _ = cpu_seconds(train, run, out=tmp_path / "runs" / f"{model}{epochs}",
+                                           data_root=tree, progress=False)
+        (few, many) = EPOCHS
+        per_epoch = (spent[many] - spent[few]) / (many - few)
         training[model] = {"video_epoch_seconds": per_epoch / PER_SPLIT["train"],
-                           "cell_seconds": max(spent[0] - per_epoch * EPOCHS[0], 0.0)}
-    figures = {"render": render, "backbone": backbone, "training": training, "threads": 1,
-               "cores": os.cpu_count(), "paper_slice_frames": frame_views(manifest),
-               "stages": list(STAGES)}
-    record("unit_costs", figures)
-    print(figures)
-    assert all(cost > 0 for cost in [*render.values(), *backbone.values()])
+                           "cell_seconds": max(spent[few] - per_epoch * few, 0.0),
+                           "seconds_by_epochs": spent}
+    record(TRAINING_SECTION, {"training": training, "threads": 1, "cores": os.cpu_count()})
+    print(training)
+    assert all(cost["video_epoch_seconds"] > 0 for cost in training.values())
