@@ -18,7 +18,7 @@ from timid.paths import REPO_ROOT
 from timid.profiles import get_profile
 
 UNITS = {"render": {"96": 1e-3, "160": 2e-3}, "backbone": {"160": 4e-3},
-         "training": {model: {"video_epoch_seconds": 1e-3, "cell_seconds": 2.0}
+         "training": {model: {"segment_epoch_seconds": 1e-3, "cell_seconds": 2.0}
                       for model in ("timid", "timid_pseudo", "pel4vad", "lstm_ae")},
          "measured_at": "then", "cores": 2}
 
@@ -66,9 +66,11 @@ def test_times_follow_from_the_unit_costs():
         4e-3 * work["extraction"].counts["backbone frames"])
     training = work["training"]
     assert training.cpu_seconds == pytest.approx(
-        2.0 * training.counts["trainings"] + 1e-3 * training.counts["video-epochs"])
+        2.0 * training.counts["trainings"] + 1e-3 * training.counts["segment-epochs"])
     assert training.wall_seconds(2) == pytest.approx(training.cpu_seconds / 2)
     assert training.wall_seconds(10 ** 6) == pytest.approx(training.cpu_seconds / training.jobs)
+    assert training.wall_seconds(2, {"2": 1.5}) == pytest.approx(training.cpu_seconds / 1.5)
+    assert training.wall_seconds(16, {"2": 1.5}) == pytest.approx(training.cpu_seconds / 16)
 
 
 def test_costs_are_linear_in_the_pixels_through_the_measured_sizes():

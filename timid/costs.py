@@ -4,13 +4,13 @@
 multi-robot dataset from the plan of every execution, the robot-arm dataset; frames rendered
 a view), **extraction** (the videos of both datasets, the backbone frames their segments
 take) and **training** (every cell of the book's grids, :mod:`timid.experiments.chapters`
-and :mod:`timid.experiments.multitask`, with their restarts and epochs: video-epochs). The
+and :mod:`timid.experiments.multitask`, with their restarts and epochs: segment-epochs, a video being its segments). The
 unit costs are CPU-seconds of one core per unit, measured by ``make benchmark``
 (``tests/benchmarks/test_unit_costs.py``, two sections of the results file, kept in
 ``book/tables/unit_costs.json`` by :func:`write_page`): generation per
 frame and view and the backbone per frame, each at several image sizes (the paper's among
 them: a slice of its executions at full length, :func:`by_pixels` in between and beyond),
-training per video-epoch and per cell of each model. A stage's jobs (episodes, videos, cells) are independent, so its
+training per segment-epoch and per cell of each model. A stage's jobs (episodes, videos, cells) are independent, so its
 wall time on ``cores`` is its CPU time over ``min(cores, jobs)``: an ideal that a shared
 file system, start-up and a stage's longest job keep real runs above.
 
@@ -41,6 +41,7 @@ ARM_SECONDS = 7.55
 STAGES = ("generation", "extraction", "training")
 #: The benchmark results' sections of the unit costs (``tests/benchmarks/test_unit_costs.py``).
 VIDEO_SECTION, TRAINING_SECTION = "unit_costs_video", "unit_costs_training"
+PARALLEL_SECTION = "unit_costs_parallel"
 
 
 @dataclass(frozen=True)
@@ -54,11 +55,13 @@ class StageWork:
     jobs: int
     parts: dict[str, float] = field(default_factory=dict)  # CPU-seconds per dataset or model
 
-    def wall_seconds(self, cores: int) -> float | None:
-        """The stage's wall time on ``cores``, its jobs spread evenly (an ideal)."""
+    def wall_seconds(self, cores: int, effective: dict[str, float] | None = None) -> float | None:
+        """The stage's wall time on ``cores``, its jobs spread evenly: as many cores' work at
+        once as ``effective`` says they are worth (measured on this machine), else as many."""
         if self.cpu_seconds is None:
             return None
-        return self.cpu_seconds / max(1, min(cores, self.jobs))
+        busy = max(1, min(cores, self.jobs))
+        return self.cpu_seconds / float((effective or {}).get(str(busy), busy))
 
 
 def unit_costs_of(results: dict[str, Any]) -> dict[str, Any] | None:
@@ -68,7 +71,8 @@ def unit_costs_of(results: dict[str, Any]) -> dict[str, Any] | None:
     video, training = sections.get(VIDEO_SECTION), sections.get(TRAINING_SECTION)
     if not (video and training):
         return None
-    return video | {"training": training["training"],
+    parallel = sections.get(PARALLEL_SECTION, {}).get("effective_cores", {})
+    return video | {"training": training["training"], "effective_cores": parallel,
                     "measured_at": max(video["measured_at"], training["measured_at"])}
 
 
@@ -163,16 +167,17 @@ def grid_cells(profile: str) -> list:
     return list(dict.fromkeys(cells)) + chapters.ladder(profile)
 
 
-def _train_videos(datasets, dataset: str, task: str) -> int:
-    """The training videos of a cell: its dataset's training executions of the tasks its key
-    trains on, a video a view (a shuffled-time dataset is its source's, reordered)."""
+def _train_segments(datasets, dataset: str, task: str) -> int:
+    """The training segments of a cell: those of its dataset's training executions of the
+    tasks its key trains on, in every view (a shuffled-time dataset is its source's,
+    reordered)."""
     from timid.experiments.shuffle import SUFFIX
     from timid.tasksets import parse
 
     source = dataset.removesuffix(SUFFIX)
     episodes = next(d["episodes"] for d in datasets if d["name"] == source)
     tasks = parse(task, sorted({ep["task"] for ep in episodes})).train
-    return sum(ep["views"] for ep in episodes
+    return sum(ep["frames"] // SEGMENT_LENGTH * ep["views"] for ep in episodes
                if ep["split"] == "train" and ep["domain"] == "sim" and ep["task"] in tasks)
 
 
@@ -186,16 +191,16 @@ def _training(profile, datasets, costs) -> StageWork:
         recipe = cls.training_recipe(cls.settings(profile), cell.variant, cell.task)
         trainings = getattr(recipe, "restarts", 1) if recipe is not None else 1
         epochs = recipe.epochs if recipe is not None else 0
-        video_epochs = trainings * epochs * _train_videos(datasets, cell.dataset, cell.task)
+        segment_epochs = trainings * epochs * _train_segments(datasets, cell.dataset, cell.task)
         counts["cells"] += 1
         counts["trainings"] += trainings
-        counts["video-epochs"] += video_epochs
+        counts["segment-epochs"] += segment_epochs
         if costs:
             unit = costs["training"].get(cell.model)
             if unit is None:
                 raise TimidError(f"the unit costs have no training cost of model {cell.model!r}: "
                                  "run make benchmark")
-            seconds = trainings * unit["cell_seconds"] + video_epochs * unit["video_epoch_seconds"]
+            seconds = trainings * unit["cell_seconds"] + segment_epochs * unit["segment_epoch_seconds"]
             parts[cell.model] += seconds
             cpu += seconds
     return StageWork("training", dict(counts), cpu if costs else None, len(cells), dict(parts))
@@ -212,15 +217,16 @@ def stage_work(profile_name: str, costs: dict[str, Any] | None = None) -> list[S
             _training(profile, datasets, costs)]
 
 
-def plan_table(stages: list[StageWork], cores: tuple[int, ...]) -> pd.DataFrame:
+def plan_table(stages: list[StageWork], cores: tuple[int, ...],
+               effective: dict[str, float] | None = None) -> pd.DataFrame:
     """One row a stage: its work in words, its CPU time on one core and its wall time on each
-    of ``cores`` (minutes), and a total row."""
+    of ``cores`` (minutes; ``effective``: :meth:`StageWork.wall_seconds`), and a total row."""
     rows = []
     for stage in stages:
         row = {"stage": stage.stage, "work": ", ".join(f"{v:,} {k}" for k, v in stage.counts.items()),
                "CPU min (one core)": None if stage.cpu_seconds is None else stage.cpu_seconds / 60}
         for n in cores:
-            wall = stage.wall_seconds(n)
+            wall = stage.wall_seconds(n, effective)
             row[f"wall min, {n} cores"] = None if wall is None else wall / 60
         rows.append(row)
     table = pd.DataFrame(rows)
@@ -235,15 +241,17 @@ def plan_lines(profile_name: str, cores: tuple[int, ...] | None = None) -> list[
     machine's cores (and 16 and 64), or the work alone when no unit costs were measured."""
     costs = load_unit_costs()
     cores = cores or tuple(sorted({os.cpu_count() or 1, 16, 64}))
-    table = plan_table(stage_work(profile_name, costs), cores)
+    table = plan_table(stage_work(profile_name, costs), cores, (costs or {}).get("effective_cores"))
     lines = [f"timid reproduce --profile {profile_name}: the work of each stage"]
     if costs is None:
         lines.append("(no unit costs: make benchmark measures them; times not estimated)")
         table = table[["stage", "work"]]
     else:
+        worth = ", ".join(f"{n} worth {v:.2f}" for n, v in costs.get("effective_cores", {}).items())
         lines.append(f"(unit costs measured {costs.get('measured_at', '?')} on "
-                     f"{costs.get('cores', '?')} cores; wall times assume the stage's jobs "
-                     "spread evenly over the cores, notebooks and the site not counted)")
+                     f"{costs.get('cores', '?')} cores{f' ({worth})' if worth else ''}; wall times "
+                     "assume the stage's jobs spread evenly over the cores, notebooks and the site "
+                     "not counted)")
     lines.append(table.to_string(index=False, float_format=lambda v: f"{v:,.1f}", na_rep=""))
     return lines
 
@@ -303,7 +311,7 @@ def comparison_table(measured: pd.DataFrame, costs: dict[str, Any]) -> pd.DataFr
     for profile, runs in measured.groupby("profile", sort=False):
         stages = {s.stage: s for s in stage_work(profile, costs)}
         for run in runs.itertuples():
-            predicted = stages[run.stage].wall_seconds(int(run.cores))
+            predicted = stages[run.stage].wall_seconds(int(run.cores), costs.get("effective_cores"))
             rows.append({"profile": profile, "stage": run.stage,
                          "predicted min": predicted / 60, "measured min": run.seconds / 60,
                          "measured / predicted": run.seconds / predicted if predicted else None,
@@ -327,8 +335,8 @@ def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
          for size, c in sorted(costs["render"].items(), key=lambda kv: int(kv[0]))]
         + [{"unit": f"backbone, a frame at {size} px", "CPU s": float(c)}
            for size, c in sorted(costs["backbone"].items(), key=lambda kv: int(kv[0]))]
-        + [{"unit": f"training {model}, a cell / a video-epoch",
-            "CPU s": f"{u['cell_seconds']:.2f} / {u['video_epoch_seconds'] * 1e3:.3f} ms"}
+        + [{"unit": f"training {model}, a training / a segment-epoch",
+            "CPU s": f"{u['cell_seconds']:.2f} / {u['segment_epoch_seconds'] * 1e6:.1f} µs"}
            for model, u in costs["training"].items()])
     lines = ["# Cost model", "",
              "`timid reproduce --profile P --plan` counts the work of each stage and prices it with "
@@ -344,14 +352,18 @@ def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
                   "`timid reproduce` (generation: 01, extraction: 02, training: 03-09 and the "
                   "results page), from `book/tables/measured_stages.csv`.", "",
                   *_markdown(comparison_table(measured, costs)), ""]
+    worth = costs.get("effective_cores", {})
     lines += ["## Projected wall time", "",
               "Hours, every stage's jobs spread evenly over the cores (a cluster of that many "
-              "worker cores, `--executor dask`).", ""]
+              "worker cores, each as fast as one here, `--executor dask`)"
+              + "".join(f"; {n} cores here do the work of {v:.2f} at once" for n, v in worth.items())
+              + ".", ""]
     rows = []
     for profile in ("tiny", "default", "paper"):
         for stage in stage_work(profile, costs):
             rows.append({"profile": profile, "stage": stage.stage,
-                         **{f"{n} cores": stage.wall_seconds(n) / 3600 for n in PROJECTED_CORES}})
+                         **{f"{n} cores": stage.wall_seconds(n, costs.get("effective_cores")) / 3600
+                            for n in PROJECTED_CORES}})
     lines += [*_markdown(pd.DataFrame(rows)), ""]
     return "\n".join(lines)
 
