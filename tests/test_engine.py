@@ -311,22 +311,27 @@ def test_restarts_must_be_at_least_one(trained, tmp_path):
     with pytest.raises(ValueError, match="restarts must be at least 1"):
         train(Run("synth", "mutex", **TINY, settings={"restarts": 0}), out=tmp_path / "r0",
               data_root=root, progress=False)
+    with pytest.raises(ValueError, match=r"sufficient must be in \(0, 1\]"):
+        train(Run("synth", "mutex", **TINY, settings={"sufficient": 0.0}), out=tmp_path / "s0",
+              data_root=root, progress=False)
     with pytest.raises(ValueError, match=r"max_restarts must be at least restarts \(3\)"):
         train(Run("synth", "mutex", **TINY, settings={"restarts": 3, "max_restarts": 2}),
               out=tmp_path / "r2", data_root=root, progress=False)
 
 
-@pytest.mark.parametrize("readings, count, chosen", [([0.6], 1, 0), ([0.0, 0.2, 0.9], 3, 2),
-                                                     ([0.1, 0.4, 0.3], 3, 1)])
+@pytest.mark.parametrize("readings, sufficient, count, chosen", [
+    ([0.6], 0.5, 1, 0), ([0.0, 0.2, 0.9], 0.5, 3, 2), ([0.1, 0.4, 0.3], 0.5, 3, 1),
+    ([0.6, 0.95], 0.9, 2, 1), ([0.6, 0.8, 0.7], 0.9, 3, 1)])
 def test_more_restarts_only_while_none_is_sufficient(trained, tmp_path, monkeypatch, readings,
-                                                     count, chosen):
+                                                     sufficient, count, chosen):
     import timid.evidence
 
     root, _ = trained
     given = iter(readings)
     monkeypatch.setattr(timid.evidence, "evidence_sufficiency", lambda *args: next(given))
     result = train(Run("synth", "mutex", **TINY, seed=2,
-                       settings={"epochs": 1, "restarts": 1, "max_restarts": 3}),
+                       settings={"epochs": 1, "restarts": 1, "max_restarts": 3,
+                                 "sufficient": sufficient}),
                    out=tmp_path / "more", data_root=root, progress=False, test=False)
     record = json.loads((result.out_dir / "restarts.json").read_text())
     assert [r["seed"] for r in record["restarts"]] == [6, 7, 8][:count]  # seed * 3 + k

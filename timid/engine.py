@@ -276,29 +276,40 @@ def _fit_once(cls, settings, run: Run, seed: int, run_dir: Path, learn: Training
 
 
 RESTARTS = "restarts.json"  # beside metrics.json: every restart's validation reading
-SUFFICIENT = 0.5  # a restart is enough when its evidence holds for half the validation mistakes
+
+
+def kept_restart(readings: list[dict]) -> dict:
+    """Of restarts' validation readings, the one a run keeps: the most sufficient, then the one
+    flagging less of each validation mistake video, then the earlier."""
+    return max(readings, key=lambda r: (r["val_sufficiency"], -r["val_flagged"], -r["restart"]))
+
+
+def enough_restarts(readings: list[dict], recipe) -> bool:
+    """Whether a run of ``recipe`` stops training restarts after ``readings``: ``restarts`` of
+    them, and one sufficient for ``recipe.sufficient`` or ``most_restarts`` in all."""
+    if len(readings) >= recipe.most_restarts:
+        return True
+    return len(readings) >= recipe.restarts and \
+        kept_restart(readings)["val_sufficiency"] >= recipe.sufficient
 
 
 def _fit_restarts(cls, settings, recipe, run: Run, run_dir: Path, learn: TrainingData,
                   data: TrainingData, *, hardware: Hardware, progress: bool) -> tuple[Path, float]:
     """``recipe.restarts`` fits, and more up to ``recipe.most_restarts`` while none is
-    :data:`SUFFICIENT`; restart ``k`` trains with seed ``run.seed * most_restarts + k`` in
-    ``<run_dir>/restarts/<k>``. The kept one is the most sufficient on validation
+    sufficient for the share ``recipe.sufficient`` of the validation mistake videos; restart
+    ``k`` trains with seed ``run.seed * most_restarts + k`` in ``<run_dir>/restarts/<k>``
+    (:func:`enough_restarts`). The kept one is the most sufficient on validation
     (:func:`timid.evidence.evidence_sufficiency`, video labels only), ties to the one that flags
     the smaller share of each validation mistake video (:func:`timid.evidence.flagged_share`),
-    then to the earlier restart. Its checkpoints and logs are copied to ``<run_dir>/checkpoints``
+    then to the earlier restart (:func:`kept_restart`). Its checkpoints and logs are copied to ``<run_dir>/checkpoints``
     and ``<run_dir>/logs``, as one training leaves them; ``restarts.json`` records every
     restart's reading. A finished restart (its ``kept.json`` there) is read again, not trained;
     an unfinished one resumes."""
     videos = [LoadedVideo.of(item) for item in data.val]
 
-    def most_sufficient(readings):
-        return max(readings, key=lambda r: (r["val_sufficiency"], -r["val_flagged"], -r["restart"]))
-
     readings, seconds = [], 0.0
-    for k in range(recipe.most_restarts):
-        if k >= recipe.restarts and most_sufficient(readings)["val_sufficiency"] >= SUFFICIENT:
-            break
+    while not enough_restarts(readings, recipe):
+        k = len(readings)
         folder = run_dir / "restarts" / str(k)
         kept = folder / "kept.json"
         if kept.is_file():
@@ -312,7 +323,7 @@ def _fit_restarts(cls, settings, recipe, run: Run, run_dir: Path, learn: Trainin
             atomic_write_json(kept, fitted)
             seconds += took
         readings.append(fitted | _evidence_reading(load(run_dir / fitted["checkpoint"]), videos))
-    chosen = most_sufficient(readings)
+    chosen = kept_restart(readings)
     source = run_dir / chosen["checkpoint"]
     checkpoints = run_dir / "checkpoints"
     for name in (source.name, "last.ckpt"):

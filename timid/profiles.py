@@ -93,11 +93,14 @@ PROFILES: dict[str, Profile] = {
         # (restarts, timid.evidence: video labels only), read off the same runs, gives 81.0 +-
         # 1.6 and 48.8 +- 34.6, the best mean over both tasks (64.9; the paper's loss at best
         # 34.9). So: lr 1e-3, no contrastive term, three restarts a run, and up to six while
-        # none is sufficient for half the validation mistake videos (with three only, two of
-        # 20 runs, ordering on these features and on the trace, kept one of validation
-        # sufficiency 0.13 and 0.07 and validation F1 0.09 and 0.02: misplaced, and the
-        # validation split said so; book/tables/recipe_default.csv is with up to six).
-        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=3, max_restarts=6),
+        # none is sufficient for 90 % of the validation mistake videos. The bar: all six
+        # restarts of every seed 0-4 trained and read (book/tables/restarts_default.csv), the
+        # rule replayed for each bar on validation: at 0.5 ordering's validation F1 is 64.8 +-
+        # 9.5 (a restart sufficient for 8 of 15 mistake videos that flags half of each is kept),
+        # at 0.6-0.8 67.7 +- 6.7, at 0.9 71.0 +- 2.1 (23 trainings of ordering's 30), always six
+        # 71.5 +- 1.5 (30); mutex 81.2 +- 0.8 at every bar (its restarts are sufficient at once).
+        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=3, max_restarts=6,
+                            sufficient=0.9),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
         # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2
         # cores), wall s (CPU s): 70 episodes at 10 fps: generation 266 (456), 3.8 s an episode,

@@ -46,13 +46,14 @@ class MILRecipe(TrainingRecipe):
     of :data:`SELECTIONS`), the cosine schedule's period in epochs (``None``: ``epochs``), and
     ``restarts``: trainings of other seeds of which the engine keeps the one whose evidence is
     most sufficient on validation (:func:`timid.engine.train`; 1: one training), more of them,
-    up to ``max_restarts`` (``None``: ``restarts``), while none is sufficient for at least half
-    of the validation mistake videos."""
+    up to ``max_restarts`` (``None``: ``restarts``), while none is sufficient for at least the
+    share ``sufficient`` of the validation mistake videos."""
 
     select: str = "auc"
     schedule_period: int | None = None
     restarts: int = 1
     max_restarts: int | None = None
+    sufficient: float = 0.5
 
     def __post_init__(self) -> None:
         if self.select not in SELECTIONS:
@@ -62,6 +63,8 @@ class MILRecipe(TrainingRecipe):
         if self.max_restarts is not None and self.max_restarts < self.restarts:
             raise ValueError(f"max_restarts must be at least restarts ({self.restarts}), "
                              f"got {self.max_restarts}")
+        if not 0 < self.sufficient <= 1:
+            raise ValueError(f"sufficient must be in (0, 1], got {self.sufficient}")
         if self.schedule_period is not None and self.schedule_period < 1:
             raise ValueError(f"schedule_period must be at least 1, got {self.schedule_period}")
         super().__post_init__()
