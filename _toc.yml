@@ -28,4 +28,5 @@ parts:
   - caption: Performance
     chapters:
       - file: book/performance
+      - file: book/cost_model
       - file: book/notebooks/timings

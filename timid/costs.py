@@ -321,7 +321,9 @@ def comparison_table(measured: pd.DataFrame, costs: dict[str, Any]) -> pd.DataFr
 
 def _markdown(table: pd.DataFrame) -> list[str]:
     def cell(value) -> str:
-        return f"{value:,.2f}" if isinstance(value, float) else str(value)
+        if not isinstance(value, float):
+            return str(value)
+        return f"{value:.3g}" if abs(value) < 1 else f"{value:,.2f}"
 
     return ["| " + " | ".join(table.columns) + " |", "| " + " | ".join("---" for _ in table.columns) + " |",
             *("| " + " | ".join(cell(v) for v in row) + " |" for row in table.itertuples(index=False))]
