@@ -76,8 +76,9 @@ def test_arm_block_runs_the_table_i_models_on_the_profiles_arm_dataset_and_lists
     assert pairs == {("timid", "full"), ("lstm_ae", "default"), ("pel4vad", "default"),
                      ("qwen2_5_vl", "zero_shot"), ("qwen2_5_vl", "finetuned")}
     assert not {("timid", "full"), ("lstm_ae", "default")} & set(zip(not_measured["model"], not_measured["variant"]))
-    assert {c.seed for c in cells} == {0, 1, 2}
-    assert len(cells) == 3 * len({(c.model, c.variant) for c in cells})
+    seeds = get_profile("default").experiments.seeds
+    assert {c.seed for c in cells} == set(range(seeds))
+    assert len(cells) == seeds * len({(c.model, c.variant) for c in cells})
     assert {c.seed for c in chapters.arm("tiny")[0]} == {0}
 
 

@@ -15,13 +15,15 @@ from timid.experiments.grid import records_table
 from timid.experiments.stats import aggregate
 from timid.io import atomic_write_json
 from timid.manifest import load_manifest
+from timid.profiles import get_profile
 
 
 def test_the_grid_shares_the_per_task_runs_and_adds_together_and_unseen():
     cells = mt.prompt_cells("default")
     assert {c.task for c in cells} == {"mutex", "ordering", "all", "all-but-mutex",
                                        "all-but-ordering"}
-    assert {c.seed for c in cells} == {0, 1, 2} and len(cells) == 5 * 3
+    seeds = get_profile("default").experiments.seeds
+    assert {c.seed for c in cells} == set(range(seeds)) and len(cells) == 5 * seeds
     assert {(c.model, c.variant) for c in cells} == {("timid", "full")}
     normal = {(c.model, c.variant) for c in mt.normal_only_cells("tiny")}
     assert normal == {("timid", "full"), ("lstm_ae", "default"), ("timid_pseudo", "mixed"),
