@@ -188,8 +188,10 @@ def test_arm_data_go_stale_when_what_they_build_on_changes(monkeypatch):
     monkeypatch.setattr(arm_generate, "digest_sources", lambda files: seen.extend(files) or "d")
     arm_generate.source_digest()
     names = {f.relative_to(paths.REPO_ROOT).as_posix() for f in seen}
-    assert {"timid/ltl.py", "timid/specs.py", "timid/sim/record.py", "timid/sim/driver.py",
+    assert {"timid/ltl.py", "timid/specs.py", "timid/sim/record.py",
             "timid/sim/episodes.py", "timid/sim/arm/scene.py", "timid/sim/arm/labels.py"} <= names
+    # where and whether episodes are made, not what they hold (timid.sim.driver.NOT_CONTENT)
+    assert not {"timid/sim/driver.py", "timid/sim/committed.py", "timid/sim/probe.py"} & names
 
 
 def test_grasp_trains_and_tests_on_the_arms_dataset_through_the_same_pipeline(built, tmp_path):
