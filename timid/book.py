@@ -210,17 +210,27 @@ def stage_book_sources(out: Path) -> None:
 TIMINGS_PAGE = "timings.md"  # written beside the executed notebooks, listed in _toc.yml
 
 
-def write_timings(out: Path) -> Path:
-    """The site's page of pipeline times: each executed notebook's wall time and profile, read
-    from its copy's metadata (:func:`_stamp`), in the order they run; a notebook skipped as
-    current keeps the time of the run that executed it, one not executed is left out."""
-    folder = out / "book" / "notebooks"
-    rows, total = [], 0.0
+def executed_stamps(out: Path) -> list[tuple[NotebookRun, dict[str, Any]]]:
+    """Each executed notebook of the run in ``out`` with what :func:`_stamp` recorded in its
+    copy's metadata (its wall ``seconds``, its ``parameters``), in the order they run; a
+    notebook not executed is left out."""
+    folder = out / EXECUTED_DIR
+    stamps = []
     for run in every_run():
         copy = folder / f"{run.name}.ipynb"
-        if not copy.exists():
-            continue
-        stamp = json.loads(copy.read_text(encoding="utf-8")).get("metadata", {}).get("timid", {})
+        if copy.exists():
+            notebook = json.loads(copy.read_text(encoding="utf-8"))
+            stamps.append((run, notebook.get("metadata", {}).get("timid", {})))
+    return stamps
+
+
+def write_timings(out: Path) -> Path:
+    """The site's page of pipeline times: each executed notebook's wall time and profile
+    (:func:`executed_stamps`); a notebook skipped as current keeps the time of the run that
+    executed it."""
+    folder = out / EXECUTED_DIR
+    rows, total = [], 0.0
+    for run, stamp in executed_stamps(out):
         seconds = float(stamp.get("seconds", 0.0))
         total += seconds
         rows.append(f"| {run.name} | {stamp.get('parameters', {}).get('profile', '?')} | "

@@ -272,18 +272,14 @@ PROJECTED_CORES = (2, 16, 64)
 
 def measured_stages(out: str | os.PathLike) -> dict[str, float]:
     """Wall seconds of each stage in the run of ``timid reproduce --out out``: the times its
-    executed notebooks record (:func:`timid.book.write_timings` reads the same)."""
-    from timid.book import EXECUTED_DIR, every_run
+    executed notebooks record (:func:`timid.book.executed_stamps`)."""
+    from timid.book import executed_stamps
 
-    folder = Path(out) / EXECUTED_DIR
     seconds = dict.fromkeys(STAGES, 0.0)
-    for run in every_run():
-        copy = folder / f"{run.name}.ipynb"
+    for run, stamp in executed_stamps(Path(out)):
         stage = next((s for s, stems in STAGE_NOTEBOOKS.items() if run.stem in stems), None)
-        if stage is None or not copy.is_file():
-            continue
-        stamp = read_json(copy).get("metadata", {}).get("timid", {})
-        seconds[stage] += float(stamp.get("seconds", 0.0))
+        if stage is not None:
+            seconds[stage] += float(stamp.get("seconds", 0.0))
     return seconds
 
 
