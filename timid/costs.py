@@ -128,24 +128,28 @@ def _datasets(profile) -> list[dict[str, Any]]:
             {"name": dataset_name(profile.name), "size": arm.image_size, "episodes": arms}]
 
 
+def _segments(episode: dict[str, Any]) -> int:
+    """The segments of an execution in :func:`_datasets`, over its views."""
+    return episode["frames"] // SEGMENT_LENGTH * episode["views"]
+
+
 def _generation(datasets, costs) -> StageWork:
-    counts, parts, cpu = Counter(), {}, 0.0
+    counts, parts = Counter(), {}
     for dataset in datasets:
         frame_views = sum(ep["frames"] * ep["views"] for ep in dataset["episodes"])
         counts["episodes"] += len(dataset["episodes"])
         counts["frames rendered (a view)"] += frame_views
         if costs:
             parts[dataset["name"]] = frame_views * render_cost(costs, dataset["size"])
-            cpu += parts[dataset["name"]]
-    return StageWork("generation", dict(counts), cpu if costs else None,
-                     sum(len(d["episodes"]) for d in datasets), parts)
+    return StageWork("generation", dict(counts), sum(parts.values()) if costs else None,
+                     counts["episodes"], parts)
 
 
 def _extraction(datasets, features, costs) -> StageWork:
     counts, parts = Counter(), {}
     per_frame = backbone_cost(costs, features.input_size) if costs else None
     for dataset in datasets:
-        segments = sum(ep["frames"] // SEGMENT_LENGTH * ep["views"] for ep in dataset["episodes"])
+        segments = sum(map(_segments, dataset["episodes"]))
         frames = segments * features.frames_per_segment * features.crops
         counts["videos"] += sum(ep["views"] for ep in dataset["episodes"])
         counts["segments"] += segments
@@ -177,14 +181,14 @@ def _train_segments(datasets, dataset: str, task: str) -> int:
     source = dataset.removesuffix(SUFFIX)
     episodes = next(d["episodes"] for d in datasets if d["name"] == source)
     tasks = parse(task, sorted({ep["task"] for ep in episodes})).train
-    return sum(ep["frames"] // SEGMENT_LENGTH * ep["views"] for ep in episodes
+    return sum(_segments(ep) for ep in episodes
                if ep["split"] == "train" and ep["domain"] == "sim" and ep["task"] in tasks)
 
 
 def _training(profile, datasets, costs) -> StageWork:
     from timid.models import get_model
 
-    counts, parts, cpu = Counter(), Counter(), 0.0
+    counts, parts = Counter(), Counter()
     cells = grid_cells(profile.name)
     for cell in cells:
         cls = get_model(cell.model)
@@ -200,10 +204,10 @@ def _training(profile, datasets, costs) -> StageWork:
             if unit is None:
                 raise TimidError(f"the unit costs have no training cost of model {cell.model!r}: "
                                  "run make benchmark")
-            seconds = trainings * unit["cell_seconds"] + segment_epochs * unit["segment_epoch_seconds"]
-            parts[cell.model] += seconds
-            cpu += seconds
-    return StageWork("training", dict(counts), cpu if costs else None, len(cells), dict(parts))
+            parts[cell.model] += (trainings * unit["cell_seconds"]
+                                  + segment_epochs * unit["segment_epoch_seconds"])
+    return StageWork("training", dict(counts), sum(parts.values()) if costs else None, len(cells),
+                     dict(parts))
 
 
 def stage_work(profile_name: str, costs: dict[str, Any] | None = None) -> list[StageWork]:

@@ -35,14 +35,17 @@ def restart_rows(run_dir: str | os.PathLike, dataset: str, task: str, seed: int,
     from timid.metrics import evaluate_scores
 
     run_dir = Path(run_dir)
-    rows = []
+    rows, splits = [], None
     for reading in read_json(run_dir / RESTARTS)["restarts"]:
         module = load(run_dir / reading["checkpoint"])
-        meta = module.feature_meta
-        data = load_training_data(dataset, task, meta.get("backbone"), meta.get("prompt_encoder"),
-                                  data_root, seed)
-        val, _ = score_items(module, data.val)
-        test, _ = score_items(module, next(iter(domain_test_sets(module, dataset, "sim", data_root).values())))
+        if splits is None:  # the restarts of a run read the same features: one load serves all
+            meta = module.feature_meta
+            data = load_training_data(dataset, task, meta.get("backbone"), meta.get("prompt_encoder"),
+                                      data_root, seed)
+            tests = domain_test_sets(module, dataset, "sim", data_root)
+            splits = data.val, next(iter(tests.values()))
+        val, _ = score_items(module, splits[0])
+        test, _ = score_items(module, splits[1])
         rows.append({"task": task, "seed": seed, "restart": reading["restart"],
                      "restart_seed": reading["seed"], **{k: reading[k] for k in READING},
                      "val_F1": evaluate_scores(val)["F1"], "test_F1": evaluate_scores(test)["F1"],
