@@ -18,7 +18,8 @@ from timid.paths import REPO_ROOT
 from timid.profiles import get_profile
 
 UNITS = {"render": {"96": 1e-3, "160": 2e-3}, "backbone": {"160": 4e-3},
-         "training": {model: {"segment_epoch_seconds": 1e-3, "cell_seconds": 2.0}
+         "training": {model: {"segment_epoch_seconds": 1e-3, "video_epoch_seconds": 0.5,
+                                  "cell_seconds": 2.0}
                       for model in ("timid", "timid_pseudo", "pel4vad", "lstm_ae")},
          "measured_at": "then", "cores": 2}
 
@@ -44,9 +45,11 @@ def test_the_counted_work_is_that_of_the_committed_default_dataset():
     assert work["extraction"].counts["segments"] > 0.85 * segments
 
 
-def test_every_cell_of_the_books_grids_is_counted_once_and_the_ladders_twice():
+def test_every_cell_of_the_books_grids_is_counted_once_and_the_ladders_perfect_perception_too():
     cells = costs.grid_cells("default")
-    assert len(cells) == len(set(cells)) + len(chapters.ladder("default"))
+    perfect = chapters.perfect_perception("default")
+    assert len(cells) == len(set(cells)) + len(perfect)
+    assert 0 < len(perfect) < len(chapters.ladder("default"))  # the side seeds only
     assert set(chapters.comparison("default")[0]) <= set(cells)
     training = by_stage("default")["training"]
     assert training.counts["cells"] == len(cells) == training.jobs
@@ -66,7 +69,8 @@ def test_times_follow_from_the_unit_costs():
         4e-3 * work["extraction"].counts["backbone frames"])
     training = work["training"]
     assert training.cpu_seconds == pytest.approx(
-        2.0 * training.counts["trainings"] + 1e-3 * training.counts["segment-epochs"])
+        2.0 * training.counts["trainings"] + 0.5 * training.counts["video-epochs"]
+        + 1e-3 * training.counts["segment-epochs"])
     assert training.wall_seconds(2) == pytest.approx(training.cpu_seconds / 2)
     assert training.wall_seconds(10 ** 6) == pytest.approx(training.cpu_seconds / training.jobs)
     assert training.wall_seconds(2, {"2": 1.5}) == pytest.approx(training.cpu_seconds / 1.5)

@@ -36,8 +36,9 @@ SPLITS = {"train": 8, "val": 4, "test": 4}
 
 def make_feature_tree(root, dataset="synth", tasks=("mutex",), dim=16, text_dim=8, views=("top",),
                       crops=1, seed=0, per_split=None, segment_length=16, signal=3.0,
-                      backbone=BACKBONE, encoder=ENCODER):
-    """Write a small generated-and-extracted dataset under ``root``; returns the manifest."""
+                      backbone=BACKBONE, encoder=ENCODER, segments=(20, 30)):
+    """Write a small generated-and-extracted dataset under ``root`` (each video of
+    ``segments[0]`` to ``segments[1] - 1`` segments); returns the manifest."""
     rng = np.random.default_rng(seed)
     episodes = []
     for task in tasks:
@@ -46,7 +47,7 @@ def make_feature_tree(root, dataset="synth", tasks=("mutex",), dim=16, text_dim=
                 for i in range(count if domain == "sim" else 2):
                     episodes.append(Episode(id=f"{task}-{split}-{domain}-{i:02d}", task=task,
                                             layout=0, domain=domain, label=i % 2, split=split,
-                                            n_frames=int(rng.integers(20, 30)) * segment_length,
+                                            n_frames=int(rng.integers(*segments)) * segment_length,
                                             fps=16, views=tuple(views)))
     manifest = Manifest(name=dataset, config={}, episodes=episodes, seed=seed)
     save_manifest(manifest, root)

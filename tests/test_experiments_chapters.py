@@ -8,7 +8,7 @@ import pytest
 from timid.experiments import chapters
 from timid.experiments.examples import pick_examples
 from timid.metrics import VideoScores
-from timid.profiles import get_profile
+from timid.profiles import ExperimentConfig, get_profile
 
 
 def test_comparison_covers_every_registered_model_on_every_task_and_seed():
@@ -28,6 +28,27 @@ def test_tiny_runs_one_seed_and_the_ablations_on_its_ablation_tasks():
     assert {c.task for c in ablation} == set(get_profile("tiny").experiments.ablation_tasks)
     assert [c.variant for c in ablation if c.seed == 0][0] == "full"
     assert {"no_prior", "no_causal"} <= {c.variant for c in ablation}
+
+
+def test_the_claims_rows_take_every_seed_and_the_side_rows_the_first_side_seeds():
+    every, side = chapters.seeds("default"), chapters.side_seeds("default")
+    assert side == every[:len(side)] and len(side) < len(every)
+    by_variant = {}
+    for cell in chapters.ablation("default"):
+        by_variant.setdefault(cell.variant, set()).add(cell.seed)
+    assert {v for v, s in by_variant.items() if s == set(every)} == set(chapters.CLAIMED_ABLATIONS)
+    assert all(by_variant[v] == set(side) for v in chapters.ABLATIONS
+               if v not in chapters.CLAIMED_ABLATIONS)
+    for side_rows in (chapters.releases, chapters.shuffled, chapters.perfect_perception):
+        assert {c.seed for c in side_rows("default")} == set(side)
+    assert {c.seed for c in chapters.comparison("default")[0]} == set(every)
+    assert chapters.side_seeds("tiny") == chapters.seeds("tiny")  # unset: the claims' seeds
+
+
+@pytest.mark.parametrize("seeds, side", [(3, 4), (3, 0), (0, None)])
+def test_side_seeds_beyond_the_claims_seeds_are_an_error(seeds, side):
+    with pytest.raises(ValueError, match="side_seeds"):
+        ExperimentConfig(seeds=seeds, side_seeds=side)
 
 
 def test_an_ablation_the_registry_lacks_is_an_error(monkeypatch):

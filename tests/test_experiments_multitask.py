@@ -22,7 +22,8 @@ def test_the_grid_shares_the_per_task_runs_and_adds_together_and_unseen():
     cells = mt.prompt_cells("default")
     assert {c.task for c in cells} == {"mutex", "ordering", "all", "all-but-mutex",
                                        "all-but-ordering"}
-    seeds = get_profile("default").experiments.seeds
+    seeds = get_profile("default").experiments.side_seeds  # no claim rests on chapter 08
+    assert seeds < get_profile("default").experiments.seeds
     assert {c.seed for c in cells} == set(range(seeds)) and len(cells) == 5 * seeds
     assert {(c.model, c.variant) for c in cells} == {("timid", "full")}
     normal = {(c.model, c.variant) for c in mt.normal_only_cells("tiny")}

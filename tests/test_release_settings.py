@@ -135,8 +135,10 @@ def test_the_release_rows_stand_beside_the_defaults_on_the_same_cells():
                          ("pel4vad", "release")}
         for model, variant in pairs:
             mine = {(c.task, c.seed) for c in cells if (c.model, c.variant) == (model, variant)}
-            assert mine == {(t, s) for t in chapters.ablation_tasks(profile) for s in chapters.seeds(profile)}
-        ablation = {c for c in chapters.ablation(profile) if c.variant in ("full", "release")}
+            assert mine == {(t, s) for t in chapters.ablation_tasks(profile)
+                            for s in chapters.side_seeds(profile)}
+        ablation = {c for c in chapters.ablation(profile) if c.variant in ("full", "release")
+                    and c.seed in chapters.side_seeds(profile)}
         assert ablation <= set(cells)  # TIMID's rows are chapter 05's ablation cells themselves
     compared = {(c.model, c.variant) for c in chapters.comparison("default")[0]}
     assert ("pel4vad", "default") in compared and ("pel4vad", "release") not in compared

@@ -4,15 +4,16 @@
 multi-robot dataset from the plan of every execution, the robot-arm dataset; frames rendered
 a view), **extraction** (the videos of both datasets, the backbone frames their segments
 take) and **training** (every cell of the book's grids, :mod:`timid.experiments.chapters`
-and :mod:`timid.experiments.multitask`, with their restarts and epochs: segment-epochs, a video being its segments). The
-unit costs are CPU-seconds of one core per unit, measured by ``make benchmark``
-(``tests/benchmarks/test_unit_costs.py``, two sections of the results file, kept in
-``book/tables/unit_costs.json`` by :func:`write_page`): generation per
-frame and view and the backbone per frame, each at several image sizes (the paper's among
-them: a slice of its executions at full length, :func:`by_pixels` in between and beyond),
-training per segment-epoch and per cell of each model. A stage's jobs (episodes, videos, cells) are independent, so its
-wall time on ``cores`` is its CPU time over ``min(cores, jobs)``: an ideal that a shared
-file system, start-up and a stage's longest job keep real runs above.
+and :mod:`timid.experiments.multitask`, with their restarts and epochs: video-epochs and
+segment-epochs). The unit costs are CPU-seconds of one core per unit, measured by
+``make benchmark`` (``tests/benchmarks/test_unit_costs.py``, two sections of the results file,
+kept in ``book/tables/unit_costs.json`` by :func:`write_page`): generation per frame and view
+and the backbone per frame, each at several image sizes (the paper's among them: a slice of
+its executions at full length, :func:`by_pixels` in between and beyond), training per
+training, per video-epoch and per segment-epoch of each model. A stage's jobs (episodes,
+videos, cells) are independent, so its wall time on ``cores`` is its CPU time over
+``min(cores, jobs)``: an ideal that a shared file system, start-up and a stage's longest job
+keep real runs above.
 
 Frames a view: an execution lasts the profile's ``episode_seconds`` on average (its lengths
 are drawn around it), an arm episode :data:`ARM_SECONDS` (its script's pace, measured).
@@ -161,19 +162,19 @@ def _extraction(datasets, features, costs) -> StageWork:
 
 
 def grid_cells(profile: str) -> list:
-    """Every distinct training cell of the book's chapters at ``profile`` (the signal
-    ladder's cells twice: on the profile's backbone and on the trace)."""
+    """Every distinct training cell of the book's chapters at ``profile`` (and the signal
+    ladder's perfect-perception cells, on the trace)."""
     from timid.experiments import chapters, multitask
 
     cells = (chapters.comparison(profile)[0] + chapters.ablation(profile)
              + chapters.releases(profile) + chapters.shuffled(profile) + chapters.arm(profile)[0]
              + multitask.prompt_cells(profile) + multitask.normal_only_cells(profile))
-    return list(dict.fromkeys(cells)) + chapters.ladder(profile)
+    return list(dict.fromkeys(cells)) + chapters.perfect_perception(profile)
 
 
-def _train_segments(datasets, dataset: str, task: str) -> int:
-    """The training segments of a cell: those of its dataset's training executions of the
-    tasks its key trains on, in every view (a shuffled-time dataset is its source's,
+def _train_videos(datasets, dataset: str, task: str) -> tuple[int, int]:
+    """The training videos and segments of a cell: those of its dataset's training executions
+    of the tasks its key trains on, in every view (a shuffled-time dataset is its source's,
     reordered)."""
     from timid.experiments.shuffle import SUFFIX
     from timid.tasksets import parse
@@ -181,8 +182,9 @@ def _train_segments(datasets, dataset: str, task: str) -> int:
     source = dataset.removesuffix(SUFFIX)
     episodes = next(d["episodes"] for d in datasets if d["name"] == source)
     tasks = parse(task, sorted({ep["task"] for ep in episodes})).train
-    return sum(_segments(ep) for ep in episodes
-               if ep["split"] == "train" and ep["domain"] == "sim" and ep["task"] in tasks)
+    chosen = [ep for ep in episodes
+              if ep["split"] == "train" and ep["domain"] == "sim" and ep["task"] in tasks]
+    return sum(ep["views"] for ep in chosen), sum(_segments(ep) for ep in chosen)
 
 
 def _training(profile, datasets, costs) -> StageWork:
@@ -194,18 +196,20 @@ def _training(profile, datasets, costs) -> StageWork:
         cls = get_model(cell.model)
         recipe = cls.training_recipe(cls.settings(profile), cell.variant, cell.task)
         trainings = getattr(recipe, "restarts", 1) if recipe is not None else 1
-        epochs = recipe.epochs if recipe is not None else 0
-        segment_epochs = trainings * epochs * _train_segments(datasets, cell.dataset, cell.task)
+        epochs = trainings * (recipe.epochs if recipe is not None else 0)
+        videos, segments = _train_videos(datasets, cell.dataset, cell.task)
         counts["cells"] += 1
         counts["trainings"] += trainings
-        counts["segment-epochs"] += segment_epochs
+        counts["video-epochs"] += epochs * videos
+        counts["segment-epochs"] += epochs * segments
         if costs:
             unit = costs["training"].get(cell.model)
             if unit is None:
                 raise TimidError(f"the unit costs have no training cost of model {cell.model!r}: "
                                  "run make benchmark")
             parts[cell.model] += (trainings * unit["cell_seconds"]
-                                  + segment_epochs * unit["segment_epoch_seconds"])
+                                  + epochs * videos * unit["video_epoch_seconds"]
+                                  + epochs * segments * unit["segment_epoch_seconds"])
     return StageWork("training", dict(counts), sum(parts.values()) if costs else None, len(cells),
                      dict(parts))
 
@@ -337,8 +341,9 @@ def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
          for size, c in sorted(costs["render"].items(), key=lambda kv: int(kv[0]))]
         + [{"unit": f"backbone, a frame at {size} px", "CPU s": float(c)}
            for size, c in sorted(costs["backbone"].items(), key=lambda kv: int(kv[0]))]
-        + [{"unit": f"training {model}, a training / a segment-epoch",
-            "CPU s": f"{u['cell_seconds']:.2f} / {u['segment_epoch_seconds'] * 1e6:.1f} µs"}
+        + [{"unit": f"training {model}, a training / a video-epoch / a segment-epoch",
+            "CPU s": f"{u['cell_seconds']:.2f} / {u['video_epoch_seconds'] * 1e3:.2f} ms / "
+                     f"{u['segment_epoch_seconds'] * 1e3:.3f} ms"}
            for model, u in costs["training"].items()])
     lines = ["# Cost model", "",
              "`timid reproduce --profile P --plan` counts the work of each stage and prices it with "

@@ -28,11 +28,21 @@ from timid.sim.config import ArmConfig, DatasetConfig
 class ExperimentConfig:
     """The book's experiment chapters (:mod:`timid.experiments`)."""
 
-    seeds: int = 3  # training seeds of every configuration (the data are generated once)
+    seeds: int = 3  # training seeds of every configuration a claim rests on (data generated once)
+    # seeds of the rows no claim of the results page rests on (chapter 05's release rows, its
+    # no-prior and no-causal variants and its shuffled-time control, chapter 08's together and
+    # unseen runs, chapter 09's perfect perception); None: ``seeds``
+    side_seeds: int | None = None
     ablation_tasks: tuple[str, ...] | None = None  # tasks of the ablations; None: every task
     # timid_pseudo's synthesis variants in chapter 08's normal-only comparison; None: every one
     synthesis: tuple[str, ...] | None = None
     jobs: int = 1  # training cells run at once, each in its own process (timid.experiments.grid)
+
+    def __post_init__(self):
+        if self.seeds < 1 or not (self.side_seeds is None or 1 <= self.side_seeds <= self.seeds):
+            raise ValueError(f"experiments: seeds {self.seeds} and side_seeds {self.side_seeds}: "
+                             "need 1 <= side_seeds <= seeds (the side rows' seeds are the "
+                             "first of the claims' seeds)")
 
 
 @dataclass(frozen=True)
@@ -121,8 +131,10 @@ PROFILES: dict[str, Profile] = {
         # two single-threaded trainings at once: ~2x the cells per hour of one on both cores;
         # the ablations on ordering only, the task whose mistakes are about order; of the
         # normal-only TIMID only the mixed synthesis (reorder and overlap alone: tiny, paper);
-        # five seeds, the fewest a paired interval over seeds and executions is read from
-        experiments=ExperimentConfig(seeds=5, jobs=2, ablation_tasks=("ordering",),
+        # five seeds, the fewest a paired interval over seeds and executions is read from, for
+        # every row a claim rests on; three for the others, which keeps `make reproduce` within
+        # its time (they are 40 % of the trainings)
+        experiments=ExperimentConfig(seeds=5, side_seeds=3, jobs=2, ablation_tasks=("ordering",),
                                      synthesis=("mixed",)),
     ),
     "paper": Profile(

@@ -8,7 +8,8 @@ adds TIMID's ablation variants, the ``release`` rows (TIMID and PEL4VAD as the
 authors' code runs them, beside their defaults: :func:`releases`) and the
 shuffled-time control. A model that cannot
 run here (no weights) is not in a grid; it comes back as a *not measured* row with
-its reason. Seeds: the profile's ``experiments.seeds``.
+its reason. Seeds: the profile's ``experiments.seeds`` for the rows a claim of the results
+page rests on, its ``experiments.side_seeds`` (the first of them) for the others.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from timid.profiles import get_profile
 
 #: TIMID's variants in chapter 05, in display order (each a registered variant).
 ABLATIONS = ("full", "semantic_only", "temporal_only", "release", "no_prior", "no_causal")
+#: The ablation variants the results page's claims compare (trained with every seed).
+CLAIMED_ABLATIONS = ("full", "semantic_only", "temporal_only")
 
 
 def registered() -> dict[str, tuple[str, ...]]:
@@ -40,7 +43,14 @@ def unavailable(model: str, profile: str) -> str | None:
 
 
 def seeds(profile: str) -> list[int]:
+    """The seeds of every row a claim rests on."""
     return list(range(get_profile(profile).experiments.seeds))
+
+
+def side_seeds(profile: str) -> list[int]:
+    """The seeds of the rows no claim rests on: the first ``experiments.side_seeds``."""
+    chosen = get_profile(profile).experiments
+    return list(range(chosen.seeds if chosen.side_seeds is None else chosen.side_seeds))
 
 
 #: Models shown in the comparison by one variant only (the others are their own ablations;
@@ -89,13 +99,18 @@ def arm_models() -> list[tuple[str, str]]:
 
 
 def ladder(profile: str) -> list[Cell]:
-    """Chapter 09's model rungs: the comparison's cells of every model that reads features
-    (the same cells on the profile's backbone and, with another ``backbone`` option, on
-    the trace backbone)."""
+    """Chapter 09's real-features rung: the comparison's cells of every model that reads
+    features."""
     from timid.models import get_model
 
     cells, _ = comparison(profile)
     return [cell for cell in cells if get_model(cell.model).inputs == "features"]
+
+
+def perfect_perception(profile: str) -> list[Cell]:
+    """Chapter 09's perfect-perception rung: :func:`ladder`'s cells of the side seeds, to be
+    run with the ``trace`` backbone."""
+    return [cell for cell in ladder(profile) if cell.seed in side_seeds(profile)]
 
 
 def arm(profile: str) -> tuple[list[Cell], pd.DataFrame]:
@@ -114,26 +129,30 @@ def ablation_tasks(profile: str) -> tuple[str, ...]:
 
 
 def ablation(profile: str) -> list[Cell]:
-    """Chapter 05: TIMID's variants of :data:`ABLATIONS`; one the registry lacks is an error."""
+    """Chapter 05: TIMID's variants of :data:`ABLATIONS`, those of :data:`CLAIMED_ABLATIONS`
+    with every seed, the others with the side seeds; one the registry lacks is an error."""
     unknown = [v for v in ABLATIONS if v not in registered()["timid"]]
     if unknown:
         raise ValueError(f"ABLATIONS names variants TIMID does not register: {', '.join(unknown)}")
-    return grid([profile], [("timid", v) for v in ABLATIONS], ablation_tasks(profile), seeds(profile))
+    tasks = ablation_tasks(profile)
+    return [cell for variant in ABLATIONS
+            for cell in grid([profile], [("timid", variant)], tasks,
+                             seeds(profile) if variant in CLAIMED_ABLATIONS else side_seeds(profile))]
 
 
 def releases(profile: str) -> list[Cell]:
     """Chapter 05 and the results page: each model of :data:`RELEASES` by its default and its
-    ``release`` variant, on the ablation tasks and seeds (the same data and seeds)."""
+    ``release`` variant, on the ablation tasks and the side seeds (the same data and seeds)."""
     pairs = [(model, variant) for model, default, release in RELEASES
              for variant in (default, release)]
-    return grid([profile], pairs, ablation_tasks(profile), seeds(profile))
+    return grid([profile], pairs, ablation_tasks(profile), side_seeds(profile))
 
 
 def shuffled(profile: str) -> list[Cell]:
     """Chapter 05's control: every measurable model's comparison rows on shuffled time."""
     cells, _ = comparison(profile)
     pairs = list(dict.fromkeys((c.model, c.variant) for c in cells))
-    return grid([f"{profile}{SUFFIX}"], pairs, ablation_tasks(profile), seeds(profile))
+    return grid([f"{profile}{SUFFIX}"], pairs, ablation_tasks(profile), side_seeds(profile))
 
 
 def release(profile: str, data_root=None) -> list[Cell]:

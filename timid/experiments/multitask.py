@@ -28,7 +28,7 @@ import pandas as pd
 
 from timid import paths, tasksets
 from timid.data import TASK_SEPARATOR
-from timid.experiments.chapters import seeds
+from timid.experiments.chapters import seeds, side_seeds
 from timid.experiments.grid import Cell, grid
 from timid.experiments.stats import mean_std, verdict, versus_chance
 from timid.profiles import get_profile
@@ -56,7 +56,7 @@ def prompt_cells(profile: str) -> list[Cell]:
     tasks = tasks_of(profile)
     keys = [*tasks, together_key(profile),
             *(tasksets.select(",".join(tasks), held, tasks).key for held in tasks)]
-    return grid([profile], [WEAK], keys, seeds(profile))
+    return grid([profile], [WEAK], keys, side_seeds(profile))
 
 
 def normal_only(profile: str) -> list[tuple[str, str]]:
