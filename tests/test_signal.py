@@ -148,11 +148,44 @@ def test_probe_rungs_on_trace_features_read_every_view_and_the_truth(tmp_path):
     np.testing.assert_array_equal(segments.videos, [0, 0, 0, 1, 1, 1])
     np.testing.assert_array_equal(segments.video_labels, [ep.label for ep in episodes[2:]])
     table = signal.probe_rungs("unit", ["mutex"], "trace", tmp_path)
-    assert list(table["target"]) == ["lion", "ball", "lion&ball", signal.MISTAKE]
-    assert table["video_roc_auc"].iloc[:3].isna().all()
-    assert list(table["rung"]) == ["perception"] * 3 + ["strong supervision"]
+    assert list(table["target"]) == ["lion", "ball", "lion&ball", "lion&ball" + signal.CONJOINED,
+                                     signal.MISTAKE]
+    assert table["video_roc_auc"].iloc[:4].isna().all()
+    assert list(table["rung"]) == ["perception"] * 4 + ["strong supervision"]
     with pytest.raises(TimidError, match="no sim val execution"):
         signal.split_segments("unit", "mutex", "val", "trace", tmp_path)
+
+
+def test_a_conjunction_is_also_read_as_the_product_of_its_atoms_probes():
+    # lion: x0 > 0, ball: x1 > 0, both: the quadrant, which one line cuts badly and two well
+    rng = np.random.default_rng(0)
+
+    def quadrant(n):
+        x = rng.uniform(-1, 1, size=(n, 2)) * rng.choice([0.1, 3.0], size=(n, 2))
+        lion, ball = (x[:, 0] > 0).astype(np.uint8), (x[:, 1] > 0).astype(np.uint8)
+        return signal.Segments(x, {"lion": lion, "ball": ball, "lion&ball": lion & ball})
+
+    train, test = quadrant(2000), quadrant(2000)
+    read = signal.probe_targets(train, test, ("lion", "ball", "lion&ball"))
+    assert list(read) == ["lion", "ball", "lion&ball", "lion&ball" + signal.CONJOINED]
+    assert read["lion"]["ap"] > 0.95 and read["ball"]["ap"] > 0.95
+    # scored against the conjunction's own truth, well above its linear probe
+    assert read["lion&ball" + signal.CONJOINED]["positives"] == read["lion&ball"]["positives"]
+    assert read["lion&ball" + signal.CONJOINED]["ap"] > read["lion&ball"]["ap"] + 0.05
+    # without an atom's probe (one class), the product is not a number
+    train.truth["ball"][:] = 1
+    assert np.isnan(signal.probe_targets(train, test, ("lion", "ball", "lion&ball"))[
+        "lion&ball" + signal.CONJOINED]["ap"])
+    # a conjunction whose atoms are not probed has no product
+    assert list(signal.probe_targets(train, test, ("lion&ball",))) == ["lion&ball"]
+
+
+def test_a_conjunctions_better_read_out_is_its_perception():
+    ladder = pd.DataFrame({"task": ["mutex"] * 4, "rung": ["perception"] * 4,
+                           "target": ["lion", "ball", "lion&ball", "lion&ball" + signal.CONJOINED],
+                           "score": [97.0, 96.0, 85.0, 93.0]})
+    assert signal.losses(ladder, "mutex")["perception"] == pytest.approx(7.0)
+    assert signal.losses(ladder.iloc[:3], "mutex")["perception"] == pytest.approx(15.0)
 
 
 def test_losses_of_each_rung_and_the_largest_named():

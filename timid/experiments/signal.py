@@ -5,7 +5,9 @@ Rungs, per task, on the same simulated test split:
 * **perception**: a linear probe per proposition the task is about (``lion``, ``ball`` and
   both at once), a logistic regression on standardised segment features trained on the
   train split with the trace's truth (a segment holds a proposition when it holds in at least
-  half its frames, the rule of :func:`timid.features.segments.segment_labels`);
+  half its frames, the rule of :func:`timid.features.segments.segment_labels`); both at once
+  is also read as its atoms' conjunction, the product of their probes' probabilities
+  (:data:`CONJOINED`: a quadrant that one linear boundary cuts badly, two cut well);
 * **strong supervision**: the same probe trained on the segment labels of the mistake (its
   frame labels): an upper bound the weakly supervised models never get; read per video too
   (its highest segment score against the video's label: ``video_roc_auc``), the most that a
@@ -42,6 +44,8 @@ from timid.manifest import load_manifest
 MISTAKE = "mistake"  # the probe target of the strong-supervision rung
 RUNGS = ("perception", "strong supervision", "perfect perception", "real features")
 PROBE_C = 1.0  # the logistic regression's inverse L2 strength on standardised features
+#: The suffix of a conjunction's target read as the product of its atoms' probes.
+CONJOINED = " (product)"
 
 
 def probed_propositions(task: str) -> tuple[str, ...]:
@@ -103,22 +107,50 @@ def split_segments(dataset: str, task: str, split: str, backbone: str,
                     np.asarray(labels))
 
 
-def probe(train: Segments, test: Segments, target: str) -> dict[str, float]:
-    """Fit a linear probe of ``target`` on ``train``, score it on ``test``: segment AP,
-    ROC-AUC and the share of positive test segments (AP's chance level); for the mistake,
-    when ``test`` knows its videos, the video ROC-AUC of each video's highest segment score
-    (``nan`` otherwise)."""
+def probe_scores(train: Segments, test: Segments, target: str) -> np.ndarray | None:
+    """The test probabilities of a linear probe of ``target`` fitted on ``train``; ``None``
+    when either split holds one class only."""
     y_train, y_test = train.truth[target], test.truth[target]
-    positives = float(y_test.mean())
     if len(set(y_train)) < 2 or len(set(y_test)) < 2:
-        return {"ap": np.nan, "roc_auc": np.nan, "video_roc_auc": np.nan, "positives": positives}
+        return None
     model = make_pipeline(StandardScaler(), LogisticRegression(C=PROBE_C, max_iter=2000))
     model.fit(train.features, y_train)
-    scores = model.predict_proba(test.features)[:, 1]
+    return model.predict_proba(test.features)[:, 1]
+
+
+def score_probe(test: Segments, target: str, scores: np.ndarray | None) -> dict[str, float]:
+    """Segment AP, ROC-AUC and the share of positive test segments (AP's chance level) of
+    ``scores`` against ``target``; for the mistake, when ``test`` knows its videos, the video
+    ROC-AUC of each video's highest segment score (``nan`` otherwise and without scores)."""
+    y_test = test.truth[target]
+    positives = float(y_test.mean())
+    if scores is None:
+        return {"ap": np.nan, "roc_auc": np.nan, "video_roc_auc": np.nan, "positives": positives}
     return {"ap": float(average_precision_score(y_test, scores)),
             "roc_auc": float(roc_auc_score(y_test, scores)),
             "video_roc_auc": video_read_out(test, scores) if target == MISTAKE else np.nan,
             "positives": positives}
+
+
+def probe(train: Segments, test: Segments, target: str) -> dict[str, float]:
+    """Fit a linear probe of ``target`` on ``train`` and score it on ``test``
+    (:func:`score_probe`)."""
+    return score_probe(test, target, probe_scores(train, test, target))
+
+
+def probe_targets(train: Segments, test: Segments, targets) -> dict[str, dict[str, float]]:
+    """:func:`probe` of each of ``targets``, and each conjunction of them (``lion&ball``) whose
+    atoms are among them also read as the product of its atoms' probes (its target name and
+    :data:`CONJOINED`; ``nan`` when an atom's probe is)."""
+    scores = {target: probe_scores(train, test, target) for target in targets}
+    found = {target: score_probe(test, target, scores[target]) for target in targets}
+    for target in targets:
+        atoms = target.split("&")
+        if len(atoms) > 1 and all(atom in scores for atom in atoms):
+            parts = [scores[atom] for atom in atoms]
+            product = None if any(part is None for part in parts) else np.prod(parts, axis=0)
+            found[target + CONJOINED] = score_probe(test, target, product)
+    return found
 
 
 def video_read_out(segments: Segments, scores: np.ndarray) -> float:
@@ -140,10 +172,12 @@ def probe_rungs(dataset: str, tasks, backbone: str, root: str | os.PathLike | No
     for task in tasks:
         train = split_segments(dataset, task, fit, backbone, root)
         test = split_segments(dataset, task, score, backbone, root)
-        targets = [("perception", name) for name in probed_propositions(task)]
-        for rung, target in targets + [("strong supervision", MISTAKE)]:
+        probed = probe_targets(train, test, probed_propositions(task))
+        probed[MISTAKE] = probe(train, test, MISTAKE)
+        for target, scored in probed.items():
+            rung = "strong supervision" if target == MISTAKE else "perception"
             rows.append({"task": task, "rung": rung, "target": target, "backbone": backbone}
-                        | probe(train, test, target))
+                        | scored)
     return pd.DataFrame(rows)
 
 
@@ -158,7 +192,8 @@ def model_rungs(summary: pd.DataFrame, rung: str, metric: str = "F1",
 
 def losses(ladder: pd.DataFrame, task: str) -> dict[str, float]:
     """Where ``task`` loses its signal, in points of percent (:func:`ladder_table`'s rows):
-    ``perception`` 100 minus the weakest probe of a proposition (AP), ``supervision`` 100
+    ``perception`` 100 minus the weakest proposition's AP (a conjunction's by the better of
+    its two read-outs, :func:`probe_targets`, when the rows name their targets), ``supervision`` 100
     minus the best model's F1 on perfect perception (what video labels and the models miss
     with perfect input), ``features`` that F1 minus the best model's F1 on real features."""
     rows = ladder[ladder["task"] == task]
@@ -167,12 +202,18 @@ def losses(ladder: pd.DataFrame, task: str) -> dict[str, float]:
         scores = rows.loc[rows["rung"] == rung, "score"].dropna()
         return pick(scores) if len(scores) else np.nan
 
+    perception = rows[rows["rung"] == "perception"]
+    if "target" in perception:
+        proposition = perception["target"].str.removesuffix(CONJOINED)
+        weakest = perception.groupby(proposition)["score"].max().min()
+    else:
+        weakest = perception["score"].min()
     perfect, real = best("perfect perception"), best("real features")
-    return {"perception": 100 - best("perception", min), "supervision": 100 - perfect,
+    return {"perception": 100 - weakest, "supervision": 100 - perfect,
             "features": perfect - real}
 
 
-LOSS_WORDS = {"perception": "in perception (the weakest linear probe of a proposition)",
+LOSS_WORDS = {"perception": "in perception (the weakest proposition's probe)",
               "supervision": "in weak supervision and the models (the best F1 on perfect "
                              "perception)",
               "features": "between perfect perception and the real features (the best F1 of "
