@@ -52,6 +52,18 @@ TREES = {"small": ({"train": 22, "val": 5, "test": 6}, (20, 30)),
          "large": ({"train": 88, "val": 20, "test": 6}, (20, 30)),
          "short": ({"train": 88, "val": 20, "test": 6}, (8, 13))}
 PAPER_SLICE = 2  # executions of the paper profile's plan, full length and size: its first pair
+#: The 1-minute load average a core above which another job shares this machine: its
+#: CPU-seconds then stretch (a 2-core run under load 3 measured training three times dearer).
+BUSY_LOAD_PER_CORE = 0.75
+
+
+@pytest.fixture(autouse=True)
+def quiet_machine():
+    """Unit costs are measured on a quiet machine only: a busy one fails before measuring."""
+    load, cores = os.getloadavg()[0], os.cpu_count() or 1
+    if load > BUSY_LOAD_PER_CORE * cores:
+        pytest.fail(f"load average {load:.2f} on {cores} cores: another job shares the machine "
+                    "and would inflate the unit costs; rerun when it is quiet")
 
 
 def _slice(size: int):
