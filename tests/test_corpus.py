@@ -623,13 +623,20 @@ def test_ctrl_c_during_extract_says_what_was_kept_and_how_to_resume(tree, capsys
         return record
 
     monkeypatch.setattr(cache, "extract_video_job", job_then_ctrl_c)
-    code, err = run_case(["extract", "--dataset", "clip", "--profile", "tiny", "--no-progress",
-                          "--data-root", str(data)], capsys)
+    # the command must put back the handler it found: Python's own here (a process started in
+    # the background of a shell finds SIGINT ignored, so the test sets it and restores it after)
+    found = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        code, err = run_case(["extract", "--dataset", "clip", "--profile", "tiny", "--no-progress",
+                              "--data-root", str(data)], capsys)
+        after = signal.getsignal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, found)
     assert code == 130, err
     assert err.strip().splitlines()[-1] == (
         "timid extract: interrupted: the features of 1 of 3 videos are kept (each written whole); "
         "run the same command again to extract the other 2")
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert after is signal.default_int_handler
 
 
 def test_unreadable_test_labels_stop_training_before_the_first_epoch(tree, capsys):
