@@ -17,7 +17,7 @@ from timid.engine import load
 from timid.engine import predict as predict_video
 from timid.errors import TimidError
 from timid.features import backbones
-from timid.predict import mistake_intervals
+from timid.predict import mistake_intervals, video_item
 
 N_FRAMES, FPS, SEGMENTS = 168, 8, 10  # 10 full segments + a tail of 8 frames (kept: 8 >= 16/2)
 
@@ -112,3 +112,31 @@ def test_features_of_the_wrong_dimension(checkpoint, video, monkeypatch):
     monkeypatch.setattr(backbones, "backbone_from_metadata", lambda meta, **_: FakeBackbone(meta, wrong))
     with pytest.raises(TimidError, match="expects dimension 16"):
         predict_video(video, checkpoint, "mutex")
+
+
+class _Module:
+    """What video_item reads of a loaded model: its inputs and its checkpoint's feature metadata."""
+
+    def __init__(self, inputs, meta):
+        self.inputs, self.feature_meta = inputs, meta
+
+
+def test_a_video_becomes_the_item_a_features_model_reads(video, features):
+    item, n_frames = video_item(_Module("features", {"backbone": "fake", "segment_length": 8}),
+                                video, "ordering", "model.ckpt")
+    assert n_frames == N_FRAMES
+    assert item == LoadedVideo("clip", -1, features, None, video, "", 8, "ordering")
+    default, _ = video_item(_Module("features", {"backbone": "fake"}), video, "mutex", "model.ckpt")
+    assert default.segment_length == 16 and default.task == "mutex"
+    with pytest.raises(TimidError, match=r"^model\.ckpt: the checkpoint does not name its feature backbone$"):
+        video_item(_Module("features", {}), video, "mutex", "model.ckpt")
+
+
+def test_a_frames_model_reads_the_video_file_itself(video, monkeypatch):
+    def no_backbone(meta, **_):
+        raise AssertionError("a frames model needs no feature backbone")
+
+    monkeypatch.setattr(backbones, "backbone_from_metadata", no_backbone)
+    item, n_frames = video_item(_Module("frames", {}), video, "mutex", "model.ckpt")
+    assert n_frames == N_FRAMES
+    assert item == LoadedVideo("clip", -1, None, None, video, "", 16, "mutex")
