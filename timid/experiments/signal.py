@@ -198,16 +198,15 @@ def losses(ladder: pd.DataFrame, task: str) -> dict[str, float]:
     with perfect input), ``features`` that F1 minus the best model's F1 on real features."""
     rows = ladder[ladder["task"] == task]
 
-    def best(rung, pick=max):
+    def best(rung):
         scores = rows.loc[rows["rung"] == rung, "score"].dropna()
-        return pick(scores) if len(scores) else np.nan
+        return max(scores) if len(scores) else np.nan
 
     perception = rows[rows["rung"] == "perception"]
-    if "target" in perception:
-        proposition = perception["target"].str.removesuffix(CONJOINED)
-        weakest = perception.groupby(proposition)["score"].max().min()
-    else:
-        weakest = perception["score"].min()
+    # each proposition by its better read-out; rows without targets each their own
+    proposition = (perception["target"].str.removesuffix(CONJOINED) if "target" in perception
+                   else perception.index)
+    weakest = perception.groupby(proposition)["score"].max().min()
     perfect, real = best("perfect perception"), best("real features")
     return {"perception": 100 - weakest, "supervision": 100 - perfect,
             "features": perfect - real}
