@@ -93,6 +93,27 @@ def test_same_seed_same_metrics(trained, tmp_path):
                 assert again.metrics[domain][name] == pytest.approx(value, nan_ok=True), name
 
 
+def test_a_features_model_trains_and_scores_on_one_thread_whatever_the_caller_s_count(
+        trained, tmp_path, monkeypatch):
+    import timid.engine as engine
+
+    root, result = trained
+    seen = []
+    fit = engine._fit
+    monkeypatch.setattr(engine, "_fit", lambda *a, **k: seen.append(torch.get_num_threads())
+                        or fit(*a, **k))
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        again = train(Run("synth", "mutex", **TINY, settings={"epochs": 3}),
+                      out=tmp_path / "two", data_root=root, progress=False)
+        assert torch.get_num_threads() == 2  # the caller's count is put back
+    finally:
+        torch.set_num_threads(before)
+    assert seen == [engine.FEATURES_THREADS] == [1]
+    assert again.metrics["sim"]["F1"] == pytest.approx(result.metrics["sim"]["F1"], nan_ok=True)
+
+
 def test_a_run_records_its_checkpoint_relative_to_its_folder_and_survives_a_move(trained, tmp_path,
                                                                                  monkeypatch):
     root, result = trained

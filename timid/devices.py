@@ -1,8 +1,11 @@
 """The accelerators a Lightning Trainer is offered here, the check that this machine has one,
-and the hardware one training runs on (:class:`Hardware`)."""
+the hardware one training runs on (:class:`Hardware`) and torch's thread count for one piece of
+work (:func:`torch_threads`)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,3 +57,16 @@ class Hardware:
 
 
 CPU = Hardware()  # one CPU process, the default
+
+
+@contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """torch computes on ``threads`` threads inside the block, and on the caller's count after."""
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)

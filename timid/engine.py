@@ -39,7 +39,7 @@ from timid.data import (
     load_training_data,
     test_sets,
 )
-from timid.devices import CPU, Hardware
+from timid.devices import CPU, Hardware, torch_threads
 from timid.domains import TEST_DOMAINS
 from timid.errors import TimidError
 from timid.io import atomic_path, atomic_write_json, read_json
@@ -54,6 +54,11 @@ from timid.quiet import quiet_lightning
 from timid.twins import take_weights
 
 TEST_SCORES = "test_scores.json"  # beside metrics.json: every test video's segment scores
+# A features model trains and scores on one thread, whatever the machine or the caller's count:
+# the sums of a matrix product split over threads round differently, and a training that
+# follows the float bits (ordering's restarts land localised or misplaced) must give the same
+# run from ``timid train`` as from a grid's cell (one thread a process at two jobs on 2 cores).
+FEATURES_THREADS = 1
 
 
 @dataclass
@@ -202,7 +207,8 @@ def train(run: Run, *, out: str | os.PathLike | None = None,
         if (last.exists() or finished.exists()) and existing == "refuse":
             raise TimidError(f"{out_dir}: a run is already there; pass --resume to continue it, "
                              "--force to train it again, or choose another --out")
-        with replacing(out_dir) if existing == "replace" else nullcontext(out_dir) as run_dir:
+        threads = torch_threads(FEATURES_THREADS) if cls.inputs == "features" else nullcontext()
+        with replacing(out_dir) if existing == "replace" else nullcontext(out_dir) as run_dir, threads:
             data = load_training_data(run.dataset, run.task, run.backbone or features.backbone,
                                       run.prompt_encoder or features.prompt_encoder, data_root,
                                       run.seed)

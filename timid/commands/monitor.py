@@ -49,19 +49,14 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    import torch
-
+    from timid.devices import torch_threads
     from timid.monitor.session import open_session
 
-    previous = torch.get_num_threads()
-    torch.set_num_threads(args.threads)
-    try:
+    with torch_threads(args.threads):
         session = open_session(args.ckpt, args.task, args.source, mode=args.mode,
                                threshold=args.threshold, hysteresis=args.hysteresis,
                                fall=args.fall, fps=args.fps, size=args.size,
                                pixel_format=args.pixel_format)
         summary = session.run(jsonl=args.jsonl, quiet=args.quiet)
-    finally:
-        torch.set_num_threads(previous)
     print(summary.line())
     return summary.exit_code

@@ -26,10 +26,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from timid import paths
 from timid.checks import Problem, dataset_manifest, load_npy
+from timid.devices import torch_threads
 from timid.errors import TimidError
 from timid.executors import Executor, chosen
 from timid.features.backbones import VideoBackbone, backbone_class, get_backbone
@@ -151,9 +151,7 @@ def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int
                        paths.features_dir(dataset, config.backbone, root),
                        paths.prompts_dir(dataset, config.prompt_encoder, root))
     threads = threads or max(1, (os.cpu_count() or 1) // devices)
-    previous = torch.get_num_threads()
-    torch.set_num_threads(threads)  # for this extraction only: the caller's count is restored
-    try:
+    with torch_threads(threads):  # for this extraction only: the caller's count is restored
         request = backbone_for(config).metadata()
         jobs, skipped, repairs = _plan(manifest, request, root, overwrite)
         start = time.perf_counter()
@@ -165,8 +163,6 @@ def extract_dataset(dataset: str, config: FeatureConfig, root=None, devices: int
                     paths.features_dir(dataset, config.backbone, root), devices=min(devices, len(jobs)),
                     accelerator=accelerator, progress=progress, threads=threads)
         seconds = time.perf_counter() - start
-    finally:
-        torch.set_num_threads(previous)
     done = [r for r in records if r["status"] == "extracted"]
     video_frames = sum(r["video_frames"] for r in done)
     return {
