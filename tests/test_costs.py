@@ -21,7 +21,7 @@ UNITS = {"render": {"96": 1e-3, "160": 2e-3}, "backbone": {"160": 4e-3},
          "training": {model: {"segment_epoch_seconds": 1e-3, "video_epoch_seconds": 0.5,
                                   "cell_seconds": 2.0}
                       for model in ("timid", "timid_pseudo", "pel4vad", "lstm_ae")},
-         "measured_at": "then", "cores": 2}
+         "notebook_seconds": 10.0, "drawn_frame_seconds": 0.25, "measured_at": "then", "cores": 2}
 
 
 def by_stage(profile: str, units=None) -> dict[str, costs.StageWork]:
@@ -71,10 +71,18 @@ def test_times_follow_from_the_unit_costs():
     assert training.cpu_seconds == pytest.approx(
         2.0 * training.counts["trainings"] + 0.5 * training.counts["video-epochs"]
         + 1e-3 * training.counts["segment-epochs"])
-    assert training.wall_seconds(2) == pytest.approx(training.cpu_seconds / 2)
-    assert training.wall_seconds(10 ** 6) == pytest.approx(training.cpu_seconds / training.jobs)
-    assert training.wall_seconds(2, {"2": 1.5}) == pytest.approx(training.cpu_seconds / 1.5)
-    assert training.wall_seconds(16, {"2": 1.5}) == pytest.approx(training.cpu_seconds / 16)
+    # notebooks 03 (once a task), 04-09 and the results page start one after another, and
+    # chapter 07 draws a player of one 22 s video at 10 fps a task: 110 frames and a 40-frame GIF
+    assert training.counts["notebooks"] == 9 and training.counts["frames drawn"] == 2 * (110 + 40)
+    serial = 9 * 10.0 + 300 * 0.25
+    assert training.serial_seconds == pytest.approx(serial)
+    assert work["generation"].serial_seconds == work["extraction"].serial_seconds == 10.0
+    assert "frames drawn" not in work["generation"].counts
+    assert training.wall_seconds(2) == pytest.approx(training.cpu_seconds / 2 + serial)
+    assert training.wall_seconds(10 ** 6) == pytest.approx(training.cpu_seconds / training.jobs + serial)
+    assert training.wall_seconds(2, {"2": 1.5}) == pytest.approx(training.cpu_seconds / 1.5 + serial)
+    assert training.wall_seconds(16, {"2": 1.5}) == pytest.approx(training.cpu_seconds / 16 + serial)
+    assert by_stage("default")["training"].serial_seconds == 0.0  # without unit costs
 
 
 def test_costs_are_linear_in_the_pixels_through_the_measured_sizes():
@@ -105,17 +113,19 @@ def test_the_plan_table_sums_the_stages():
 
 def test_plan_prints_the_work_and_runs_nothing(tmp_path, monkeypatch, capsys):
     results = tmp_path / "benchmarks.json"
-    video = {key: UNITS[key] for key in ("render", "backbone", "cores")} | {"measured_at": "then"}
-    training = {"training": UNITS["training"], "measured_at": "before"}
-    results.write_text(json.dumps({"sections": {costs.VIDEO_SECTION: video,
-                                                costs.TRAINING_SECTION: training}}))
+    video = {key: UNITS[key] for key in ("render", "backbone", "cores")} | {"measured_at": "2026-01-02"}
+    training = {"training": UNITS["training"], "measured_at": "2026-01-01"}
+    notebook = {"notebook_seconds": 10.0, "drawn_frame_seconds": 0.25, "measured_at": "2026-01-03"}
+    sections = {costs.VIDEO_SECTION: video, costs.TRAINING_SECTION: training}
+    assert costs.unit_costs_of({"sections": sections}) is None  # a section missing
+    results.write_text(json.dumps({"sections": sections | {costs.NOTEBOOK_SECTION: notebook}}))
     monkeypatch.setenv("TIMID_BENCHMARKS", str(results))
     assert costs.load_unit_costs() == costs.unit_costs_of(read_json(results))
     assert costs.load_unit_costs()["training"] == UNITS["training"]
     data = tmp_path / "data"
     assert main(["reproduce", "--profile", "paper", "--plan", "--data-root", str(data)]) == 0
     out = capsys.readouterr().out
-    assert "1,323 episodes" in out and "wall min, 64 cores" in out and "measured then" in out
+    assert "1,323 episodes" in out and "wall min, 64 cores" in out and "measured 2026-01-03" in out
     assert not data.exists()
     monkeypatch.setenv("TIMID_BENCHMARKS", str(tmp_path / "none.json"))
     monkeypatch.setattr(costs, "UNIT_COSTS", tmp_path / "none_either.json")

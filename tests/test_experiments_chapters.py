@@ -22,10 +22,15 @@ def test_comparison_covers_every_registered_model_on_every_task_and_seed():
     assert {c.dataset for c in cells} == {"default"}
 
 
-def test_tiny_runs_one_seed_and_the_ablations_on_its_ablation_tasks():
+def test_tiny_runs_one_seed_the_claimed_ablations_on_every_task_and_the_others_on_its_ablation_tasks():
     assert {c.seed for c in chapters.comparison("tiny")[0]} == {0}
     ablation = chapters.ablation("tiny")
-    assert {c.task for c in ablation} == set(get_profile("tiny").experiments.ablation_tasks)
+    tiny = get_profile("tiny")
+    side = set(tiny.experiments.ablation_tasks)
+    assert side < set(tiny.dataset.tasks)
+    for variant in chapters.ABLATIONS:
+        tasks = {c.task for c in ablation if c.variant == variant}
+        assert tasks == (set(tiny.dataset.tasks) if variant in chapters.CLAIMED_ABLATIONS else side)
     assert [c.variant for c in ablation if c.seed == 0][0] == "full"
     assert {"no_prior", "no_causal"} <= {c.variant for c in ablation}
 

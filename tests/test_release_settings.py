@@ -138,7 +138,8 @@ def test_the_release_rows_stand_beside_the_defaults_on_the_same_cells():
             assert mine == {(t, s) for t in chapters.ablation_tasks(profile)
                             for s in chapters.side_seeds(profile)}
         ablation = {c for c in chapters.ablation(profile) if c.variant in ("full", "release")
-                    and c.seed in chapters.side_seeds(profile)}
+                    and c.seed in chapters.side_seeds(profile)
+                    and c.task in chapters.ablation_tasks(profile)}
         assert ablation <= set(cells)  # TIMID's rows are chapter 05's ablation cells themselves
     compared = {(c.model, c.variant) for c in chapters.comparison("default")[0]}
     assert ("pel4vad", "default") in compared and ("pel4vad", "release") not in compared

@@ -13,7 +13,9 @@ from PIL import Image
 
 from timid.models.timid.config import TIMIDConfig, variant_config
 from timid.models.timid.lightning_model import TIMIDModule
+from timid.viz import qualitative
 from timid.viz.qualitative import (
+    drawn_frames,
     gif_html,
     plot_attention,
     plot_frames_and_scores,
@@ -79,6 +81,19 @@ def test_cursor_video_plays_in_real_time_with_the_clock_red_exactly_on_mistake_f
                                              steps=4, dpi=20), "clip")
     assert re.match(r'<video controls [^>]*src="data:video/webm;base64,', html)
     assert '<img src="data:image/gif' in html and html.endswith("</video>")  # the fallback
+
+
+@pytest.mark.parametrize("n, fps", [(48, 16), (50, 10), (20, 8), (160, 8)])
+def test_drawn_frames_counts_the_figures_both_players_draw(n, fps, monkeypatch):
+    drawn = []
+    monkeypatch.setattr(qualitative, "_cursor_animation",
+                        lambda frames, scores, truth, rate, picks: drawn.append(len(picks)) or 1 / 0)
+    frames, truth = video(n, size=8)
+    for player in (score_cursor_video, score_cursor_gif):
+        with pytest.raises(ZeroDivisionError):
+            player(frames, {"a": np.zeros(n)}, truth, fps)
+    assert drawn_frames(n, fps) == sum(drawn)
+    assert drawn[0] == -(-n // -(-fps // 8)) and drawn[1] == min(40, n)
 
 
 @pytest.fixture

@@ -12,8 +12,11 @@ and the backbone per frame, each at several image sizes (the paper's among them:
 its executions at full length, :func:`by_pixels` in between and beyond), training per
 training, per video-epoch and per segment-epoch of each model. A stage's jobs (episodes,
 videos, cells) are independent, so its wall time on ``cores`` is its CPU time over
-``min(cores, jobs)``: an ideal that a shared file system, start-up and a stage's longest job
-keep real runs above.
+``min(cores, jobs)``: an ideal that a shared file system and a stage's longest job keep real
+runs above. Beside it each stage pays, one after another, the start of each of its notebooks
+(a kernel, papermill and the chapters' imports: wall seconds) and chapter 07 draws its
+score-cursor players frame by frame (:func:`timid.viz.qualitative.drawn_frames`, wall seconds
+a drawn frame), both measured by the same benchmarks.
 
 Frames a view: an execution lasts the profile's ``episode_seconds`` on average (its lengths
 are drawn around it), an arm episode :data:`ARM_SECONDS` (its script's pace, measured).
@@ -23,7 +26,7 @@ from __future__ import annotations
 
 import os
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,39 +45,55 @@ ARM_SECONDS = 7.55
 STAGES = ("generation", "extraction", "training")
 #: The benchmark results' sections of the unit costs (``tests/benchmarks/test_unit_costs.py``).
 VIDEO_SECTION, TRAINING_SECTION = "unit_costs_video", "unit_costs_training"
-PARALLEL_SECTION = "unit_costs_parallel"
+PARALLEL_SECTION, NOTEBOOK_SECTION = "unit_costs_parallel", "unit_costs_notebook"
+#: The notebooks that hold each stage in ``timid reproduce`` (by stem): 01 generates both
+#: datasets, 02 extracts their features, the rest train and test the grids' cells.
+STAGE_NOTEBOOKS = {
+    "generation": ("01_dataset",),
+    "extraction": ("02_features",),
+    "training": ("03_train", "04_sim2real", "05_ablations", "06_baselines", "07_qualitative",
+                 "08_multitask", "09_signal", "results"),
+}
+QUALITATIVE = "07_qualitative"  # draws a score-cursor player of one test video a task
 
 
 @dataclass(frozen=True)
 class StageWork:
     """One stage's work: what it makes (``counts``, for people), its CPU-seconds of one core
-    (``None`` without unit costs) and its independent jobs (``jobs``)."""
+    (``None`` without unit costs), its independent jobs (``jobs``) and its wall seconds that
+    no core count shortens (``serial_seconds``: its notebooks' starts, chapter 07's drawing)."""
 
     stage: str
     counts: dict[str, int]
     cpu_seconds: float | None
     jobs: int
     parts: dict[str, float] = field(default_factory=dict)  # CPU-seconds per dataset or model
+    serial_seconds: float = 0.0
 
     def wall_seconds(self, cores: int, effective: dict[str, float] | None = None) -> float | None:
         """The stage's wall time on ``cores``, its jobs spread evenly: as many cores' work at
-        once as ``effective`` says they are worth (measured on this machine), else as many."""
+        once as ``effective`` says they are worth (measured on this machine), else as many,
+        and its serial seconds after."""
         if self.cpu_seconds is None:
             return None
         busy = max(1, min(cores, self.jobs))
-        return self.cpu_seconds / float((effective or {}).get(str(busy), busy))
+        return self.cpu_seconds / float((effective or {}).get(str(busy), busy)) + self.serial_seconds
 
 
 def unit_costs_of(results: dict[str, Any]) -> dict[str, Any] | None:
-    """The unit costs in a benchmark results file's content (its :data:`VIDEO_SECTION` and
-    :data:`TRAINING_SECTION` together, dated by the later), or ``None`` without both."""
+    """The unit costs in a benchmark results file's content (its :data:`VIDEO_SECTION`,
+    :data:`TRAINING_SECTION` and :data:`NOTEBOOK_SECTION` together, dated by the latest), or
+    ``None`` without all three."""
     sections = results.get("sections", {})
-    video, training = sections.get(VIDEO_SECTION), sections.get(TRAINING_SECTION)
-    if not (video and training):
+    video, training, notebook = (sections.get(name) for name in
+                                 (VIDEO_SECTION, TRAINING_SECTION, NOTEBOOK_SECTION))
+    if not (video and training and notebook):
         return None
     parallel = sections.get(PARALLEL_SECTION, {}).get("effective_cores", {})
     return video | {"training": training["training"], "effective_cores": parallel,
-                    "measured_at": max(video["measured_at"], training["measured_at"])}
+                    "notebook_seconds": notebook["notebook_seconds"],
+                    "drawn_frame_seconds": notebook["drawn_frame_seconds"],
+                    "measured_at": max(s["measured_at"] for s in (video, training, notebook))}
 
 
 def load_unit_costs(path: str | os.PathLike | None = None) -> dict[str, Any] | None:
@@ -221,8 +240,26 @@ def stage_work(profile_name: str, costs: dict[str, Any] | None = None) -> list[S
 
     profile = get_profile(profile_name)
     datasets = _datasets(profile)
-    return [_generation(datasets, costs), _extraction(datasets, profile.features, costs),
-            _training(profile, datasets, costs)]
+    return [_with_serial(stage, profile, costs) for stage in (
+        _generation(datasets, costs), _extraction(datasets, profile.features, costs),
+        _training(profile, datasets, costs))]
+
+
+def _with_serial(stage: StageWork, profile, costs) -> StageWork:
+    """``stage`` with its notebooks' starts and, in chapter 07's stage, its drawn frames."""
+    from timid.book import every_run
+    from timid.viz.qualitative import drawn_frames
+
+    stems = STAGE_NOTEBOOKS[stage.stage]
+    counts = stage.counts | {"notebooks": sum(run.stem in stems for run in every_run())}
+    if QUALITATIVE in stems:
+        data = profile.dataset
+        counts["frames drawn"] = len(data.tasks) * drawn_frames(round(data.episode_seconds * data.fps),
+                                                                data.fps)
+    if costs is None:
+        return replace(stage, counts=counts)
+    return replace(stage, counts=counts, serial_seconds=counts["notebooks"] * costs["notebook_seconds"]
+                   + counts.get("frames drawn", 0) * costs["drawn_frame_seconds"])
 
 
 def plan_table(stages: list[StageWork], cores: tuple[int, ...],
@@ -258,21 +295,13 @@ def plan_lines(profile_name: str, cores: tuple[int, ...] | None = None) -> list[
         worth = ", ".join(f"{n} worth {v:.2f}" for n, v in costs.get("effective_cores", {}).items())
         lines.append(f"(unit costs measured {costs.get('measured_at', '?')} on "
                      f"{costs.get('cores', '?')} cores{f' ({worth})' if worth else ''}; wall times "
-                     "assume the stage's jobs spread evenly over the cores, notebooks and the site "
-                     "not counted)")
+                     "assume the stage's jobs spread evenly over the cores, then add its notebooks' "
+                     "starts and chapter 07's drawing; the site not counted)")
     lines.append(table.to_string(index=False, float_format=lambda v: f"{v:,.1f}", na_rep=""))
     return lines
 
 
 # -- against measured runs ------------------------------------------------------------------------
-#: The notebooks that hold each stage in ``timid reproduce`` (by stem): 01 generates both
-#: datasets, 02 extracts their features, the rest train and test the grids' cells.
-STAGE_NOTEBOOKS = {
-    "generation": ("01_dataset",),
-    "extraction": ("02_features",),
-    "training": ("03_train", "04_sim2real", "05_ablations", "06_baselines", "07_qualitative",
-                 "08_multitask", "09_signal", "results"),
-}
 MEASURED = paths.REPO_ROOT / "book" / "tables" / "measured_stages.csv"
 PAGE = paths.REPO_ROOT / "book" / "cost_model.md"
 PROJECTED_CORES = (2, 16, 64)
@@ -344,14 +373,20 @@ def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
         + [{"unit": f"training {model}, a training / a video-epoch / a segment-epoch",
             "CPU s": f"{u['cell_seconds']:.2f} / {u['video_epoch_seconds'] * 1e3:.2f} ms / "
                      f"{u['segment_epoch_seconds'] * 1e3:.3f} ms"}
-           for model, u in costs["training"].items()])
+           for model, u in costs["training"].items()]
+        + [{"unit": "a notebook's start: kernel, papermill, the chapters' imports (wall s)",
+            "CPU s": float(costs["notebook_seconds"])},
+           {"unit": "a frame of chapter 07's score-cursor players, drawn and encoded (wall s)",
+            "CPU s": float(costs["drawn_frame_seconds"])}])
     lines = ["# Cost model", "",
              "`timid reproduce --profile P --plan` counts the work of each stage and prices it with "
              "the unit costs below, CPU-seconds of one core measured by `make benchmark` "
              f"(`tests/benchmarks/test_unit_costs.py`, {costs.get('measured_at', '?')}). A stage's "
              "wall time is its CPU time over the cores it can use (its jobs: episodes, videos, "
-             "training cells), an ideal: start-up, a stage's longest job and the notebooks' own "
-             "work (figures, tests of every cell) keep a real run above it.", "",
+             "training cells), plus what no core count shortens: the start of each of its "
+             "notebooks and chapter 07's score-cursor players, drawn frame by frame (wall "
+             "seconds). The spread over the cores is an ideal: a stage's longest job and the "
+             "notebooks' other work (figures, tests of every cell) keep a real run above it.", "",
              "## Unit costs", "", *_markdown(units), ""]
     if len(measured):
         lines += ["## Predicted against measured", "",

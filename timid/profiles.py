@@ -33,7 +33,9 @@ class ExperimentConfig:
     # no-prior and no-causal variants and its shuffled-time control, chapter 08's together and
     # unseen runs, chapter 09's perfect perception); None: ``seeds``
     side_seeds: int | None = None
-    ablation_tasks: tuple[str, ...] | None = None  # tasks of the ablations; None: every task
+    # tasks of chapter 05's side rows (the variants no claim compares, the release rows, the
+    # shuffled-time control; the claimed ablations train every task); None: every task
+    ablation_tasks: tuple[str, ...] | None = None
     # timid_pseudo's synthesis variants in chapter 08's normal-only comparison; None: every one
     synthesis: tuple[str, ...] | None = None
     jobs: int = 1  # training cells run at once, each in its own process (timid.experiments.grid)
@@ -105,10 +107,12 @@ PROFILES: dict[str, Profile] = {
         # 34.9). So: lr 1e-3, no contrastive term, three restarts a run, and up to six while
         # none is sufficient for 90 % of the validation mistake videos. The bar: all six
         # restarts of every seed 0-4 trained and read (book/tables/restarts_default.csv), the
-        # rule replayed for each bar on validation: at 0.5 ordering's validation F1 is 64.8 +-
-        # 9.5 (a restart sufficient for 8 of 15 mistake videos that flags half of each is kept),
-        # at 0.6-0.8 67.7 +- 6.7, at 0.9 71.0 +- 2.1 (23 trainings of ordering's 30), always six
-        # 71.5 +- 1.5 (30); mutex 81.2 +- 0.8 at every bar (its restarts are sufficient at once).
+        # rule replayed for each bar on validation. First read: at 0.5 ordering's validation F1
+        # was 64.8 +- 9.5, at 0.9 71.0 +- 2.1 (23 trainings of ordering's 30), so 0.9. Read
+        # again with every training on one thread (engine.FEATURES_THREADS) on the data of the
+        # 2026-12-24 run: every bar from 0.5 to 0.9 keeps the same restarts (ordering 69.7 +-
+        # 7.8, 18 trainings of 30), 1.0 gives 70.1 +- 8.3 (24); mutex 81.2 +- 0.7 at every bar.
+        # No bar reads better there, so the bar stays.
         train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=3, max_restarts=6,
                             sufficient=0.9),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may

@@ -130,14 +130,16 @@ def ablation_tasks(profile: str) -> tuple[str, ...]:
 
 def ablation(profile: str) -> list[Cell]:
     """Chapter 05: TIMID's variants of :data:`ABLATIONS`, those of :data:`CLAIMED_ABLATIONS`
-    with every seed, the others with the side seeds; one the registry lacks is an error."""
+    on every task with every seed (the results page's claims compare them on both tasks), the
+    others on the ablation tasks with the side seeds; one the registry lacks is an error."""
     unknown = [v for v in ABLATIONS if v not in registered()["timid"]]
     if unknown:
         raise ValueError(f"ABLATIONS names variants TIMID does not register: {', '.join(unknown)}")
-    tasks = ablation_tasks(profile)
+    claimed = get_profile(profile).dataset.tasks, seeds(profile)
+    side = ablation_tasks(profile), side_seeds(profile)
     return [cell for variant in ABLATIONS
-            for cell in grid([profile], [("timid", variant)], tasks,
-                             seeds(profile) if variant in CLAIMED_ABLATIONS else side_seeds(profile))]
+            for cell in grid([profile], [("timid", variant)],
+                             *(claimed if variant in CLAIMED_ABLATIONS else side))]
 
 
 def releases(profile: str) -> list[Cell]:

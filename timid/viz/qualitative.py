@@ -25,6 +25,8 @@ from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
 from timid.videoio import iter_frames, open_video
 
 COLOURS = ("tab:green", "tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink")
+GIF_STEPS = 40  # the frames of a score-cursor GIF
+VIDEO_MAX_RATE = 8.0  # a score-cursor video's most frames a second
 
 
 def read_frames(path: str | os.PathLike) -> np.ndarray:
@@ -114,7 +116,7 @@ def _saved(fig, animation, name: str, writer, dpi: int) -> bytes:
 
 
 def score_cursor_gif(frames: np.ndarray, scores: dict[str, np.ndarray], truth: np.ndarray,
-                     fps: float, steps: int = 40, dpi: int = 60) -> bytes:
+                     fps: float, steps: int = GIF_STEPS, dpi: int = 60) -> bytes:
     """An animated GIF of ``steps`` frames of the video beside the scores, a cursor marking
     the current frame (the fallback of :func:`score_cursor_video`)."""
     picks = np.linspace(0, len(frames) - 1, min(steps, len(frames))).round().astype(int)
@@ -123,8 +125,20 @@ def score_cursor_gif(frames: np.ndarray, scores: dict[str, np.ndarray], truth: n
                   PillowWriter(fps=max(2, round(len(picks) / 8))), dpi)
 
 
+def _video_step(fps: float, max_rate: float) -> int:
+    """A score-cursor video shows every k-th frame, the least k with ``fps / k <= max_rate``."""
+    return max(1, int(np.ceil(fps / max_rate)))
+
+
+def drawn_frames(frames: int, fps: float) -> int:
+    """The figures :func:`score_cursor_video` and :func:`score_cursor_gif` draw for a video of
+    ``frames`` at ``fps`` (the cost of chapter 07's players: matplotlib draws each)."""
+    step = _video_step(fps, VIDEO_MAX_RATE)
+    return -(-frames // step) + min(GIF_STEPS, frames)
+
+
 def score_cursor_video(frames: np.ndarray, scores: dict[str, np.ndarray], truth: np.ndarray,
-                       fps: float, dpi: int = 80, max_rate: float = 8.0) -> bytes:
+                       fps: float, dpi: int = 80, max_rate: float = VIDEO_MAX_RATE) -> bytes:
     """A WebM (VP9) video of the video beside the scores, a cursor on the current frame,
     playing in real time: every frame, or every k-th at ``fps / k <= max_rate``.
 
@@ -133,7 +147,7 @@ def score_cursor_video(frames: np.ndarray, scores: dict[str, np.ndarray], truth:
     """
     import imageio_ffmpeg
 
-    step = max(1, int(np.ceil(fps / max_rate)))
+    step = _video_step(fps, max_rate)
     picks = np.arange(0, len(frames), step)
     fig, animation = _cursor_animation(frames, scores, truth, fps, picks)
     writer = FFMpegWriter(fps=fps / step, codec="libvpx-vp9",
