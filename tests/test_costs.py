@@ -153,3 +153,13 @@ def test_measured_stage_times_are_read_from_the_executed_notebooks_and_set_again
     assert compared.loc["generation", "measured / predicted"] == pytest.approx(1.0 / predicted)
     page = costs.render_page(UNITS, again)
     assert "## Predicted against measured" in page and "| paper | training |" in page
+
+
+def test_the_page_sets_the_paper_slice_against_the_line_that_prices_other_sizes():
+    units = json.loads(json.dumps(UNITS)) | {"paper_slice_frames": 6000}
+    assert "paper's slice" not in costs.render_page(units, costs.pd.DataFrame())  # no 224 px
+    units["render"]["224"] = 4e-3  # on the line through 96 and 160 px: 2.5e-3
+    line = costs.by_pixels(units["render"], 224)
+    page = costs.render_page(units, costs.pd.DataFrame())
+    assert "## The paper's slice" in page and "6,000 frames of a view at 224 px" in page
+    assert f"gives {line * 6000 / 60:.1f} min ({line / 4e-3:.2f} of it)" in page

@@ -362,22 +362,41 @@ def _markdown(table: pd.DataFrame) -> list[str]:
             *("| " + " | ".join(cell(v) for v in row) + " |" for row in table.itertuples(index=False))]
 
 
+def _paper_slice_lines(costs: dict[str, Any]) -> list[str]:
+    """The paper profile's slice against the line in the pixels that prices every other size."""
+    from timid.profiles import get_profile
+
+    frames, size = costs.get("paper_slice_frames"), get_profile("paper").dataset.image_size
+    measured = costs["render"].get(str(size))
+    if not frames or measured is None:
+        return []
+    line = by_pixels(costs["render"], size)
+    return ["## The paper's slice", "",
+            f"The benchmark generates the first executions the `paper` profile plans in full "
+            f"({frames:,} frames of a view at {size} px) and reads them with its 16 frames a "
+            f"segment: that is where the {size}-px unit costs come from. Generation took "
+            f"{measured * frames / 60:.1f} CPU min there ({measured:.4f} s a frame-view); the "
+            f"line in the pixels through every measured size, which prices the sizes in between "
+            f"and beyond, gives {line * frames / 60:.1f} min ({line / measured:.2f} of it). The "
+            "backbone is measured at two sizes, so its line passes through both.", ""]
+
+
 def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
     """The site's cost-model page: the unit costs, the model against measured runs, and every
     profile's projected wall time."""
     units = pd.DataFrame(
-        [{"unit": f"generation, a frame of a view at {size} px", "CPU s": float(c)}
+        [{"unit": f"generation, a frame of a view at {size} px", "seconds": float(c)}
          for size, c in sorted(costs["render"].items(), key=lambda kv: int(kv[0]))]
-        + [{"unit": f"backbone, a frame at {size} px", "CPU s": float(c)}
+        + [{"unit": f"backbone, a frame at {size} px", "seconds": float(c)}
            for size, c in sorted(costs["backbone"].items(), key=lambda kv: int(kv[0]))]
         + [{"unit": f"training {model}, a training / a video-epoch / a segment-epoch",
-            "CPU s": f"{u['cell_seconds']:.2f} / {u['video_epoch_seconds'] * 1e3:.2f} ms / "
+            "seconds": f"{u['cell_seconds']:.2f} / {u['video_epoch_seconds'] * 1e3:.2f} ms / "
                      f"{u['segment_epoch_seconds'] * 1e3:.3f} ms"}
            for model, u in costs["training"].items()]
         + [{"unit": "a notebook's start: kernel, papermill, the chapters' imports (wall s)",
-            "CPU s": float(costs["notebook_seconds"])},
+            "seconds": float(costs["notebook_seconds"])},
            {"unit": "a frame of chapter 07's score-cursor players, drawn and encoded (wall s)",
-            "CPU s": float(costs["drawn_frame_seconds"])}])
+            "seconds": float(costs["drawn_frame_seconds"])}])
     lines = ["# Cost model", "",
              "`timid reproduce --profile P --plan` counts the work of each stage and prices it with "
              "the unit costs below, CPU-seconds of one core measured by `make benchmark` "
@@ -394,6 +413,7 @@ def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
                   "`timid reproduce` (generation: 01, extraction: 02, training: 03-09 and the "
                   "results page), from `book/tables/measured_stages.csv`.", "",
                   *_markdown(comparison_table(measured, costs)), ""]
+    lines += _paper_slice_lines(costs)
     worth = costs.get("effective_cores", {})
     lines += ["## Projected wall time", "",
               "Hours, every stage's jobs spread evenly over the cores (a cluster of that many "
