@@ -45,8 +45,12 @@ def test_the_table_scores_every_candidate_on_val_and_sorts_by_the_weakest_probe(
     save_manifest(manifest, tmp_path)
     write_traces(tmp_path, manifest, lion_then_ball)
     table = pooling.pooling_table("unit", ["mutex"], 64, 2, tmp_path)
-    assert len(table) == len(pooling.CANDIDATES) * 3
-    assert set(table["target"]) == {"lion", "ball", "lion&ball"}
-    weakest = table.groupby("candidate")["val_ap"].min()
+    assert len(table) == len(pooling.CANDIDATES) * 4
+    assert set(table["target"]) == {"lion", "ball", "lion&ball", "lion&ball (product)"}
+    both = table["target"].str.startswith("lion&ball")
+    # each proposition by its better read-out, the candidate by its weakest proposition
+    better_both = table[both].groupby("candidate")["val_ap"].max()
+    atoms = table[~both].groupby("candidate")["val_ap"].min()
+    weakest = np.minimum(better_both, atoms)
     assert (table["weakest_val_ap"] == table["candidate"].map(weakest)).all()
     assert table["weakest_val_ap"].is_monotonic_decreasing

@@ -7,7 +7,9 @@ or maxed over space or averaged over a 2 x 2 or 3 x 3 grid, and the maps of bloc
 5 x 5 grid; a segment is the mean of its frames' descriptors (and, for ``head_mean+motion``,
 the mean absolute difference of consecutive ones: the ``efficientnet_lite0`` pooling). Each
 candidate is scored by the perception probes of :mod:`timid.experiments.signal`, fitted on
-the train split and scored on the **val** split only, so the choice never sees test.
+the train split and scored on the **val** split only, so the choice never sees test; "both at
+once" is read by its own probe and as the product of the lion and ball probes, as the ladder
+reads it.
 ``python -m timid.experiments.pooling --profile default`` writes
 ``book/tables/features_<profile>.csv``.
 """
@@ -23,7 +25,14 @@ import torch
 from torch.nn.functional import adaptive_avg_pool2d
 
 from timid import paths
-from timid.experiments.signal import Segments, probe, probed_propositions, split_videos, stack_truth
+from timid.experiments.signal import (
+    CONJOINED,
+    Segments,
+    probe_targets,
+    probed_propositions,
+    split_videos,
+    stack_truth,
+)
 from timid.features.backbones import get_backbone
 from timid.io import atomic_write_text
 
@@ -86,19 +95,23 @@ def split_descriptors(dataset: str, task: str, split: str, backbone,
 
 def pooling_table(dataset: str, tasks, input_size: int, frames_per_segment: int,
                   root: str | os.PathLike | None = None) -> pd.DataFrame:
-    """Validation AP of each candidate's perception probes, per task and proposition, with
-    each candidate's length; rows sorted by the weakest probe, best first."""
+    """Validation AP of each candidate's perception probes, per task and read-out (a
+    conjunction also as the product of its atoms' probes, as the ladder reads it), with each
+    candidate's length; rows sorted by the weakest proposition, each by its better read-out
+    (:func:`timid.experiments.signal.losses`), best first."""
     backbone = get_backbone("efficientnet_lite0", input_size=input_size,
                             frames_per_segment=frames_per_segment)
     rows = []
     for task in tasks:
         fit, score = (split_descriptors(dataset, task, s, backbone, root) for s in ("train", "val"))
         for name in CANDIDATES:
+            probed = probe_targets(fit[name], score[name], probed_propositions(task))
             rows += [{"candidate": name, "dim": fit[name].features.shape[1], "task": task,
-                      "target": target, "val_ap": probe(fit[name], score[name], target)["ap"]}
-                     for target in probed_propositions(task)]
+                      "target": target, "val_ap": found["ap"]} for target, found in probed.items()]
     table = pd.DataFrame(rows)
-    weakest = table.groupby("candidate")["val_ap"].min().rename("weakest_val_ap")
+    proposition = table["target"].str.removesuffix(CONJOINED)
+    better = table.groupby(["candidate", "task", proposition])["val_ap"].max()
+    weakest = better.groupby(level="candidate").min().rename("weakest_val_ap")
     table = table.join(weakest, on="candidate")
     return table.sort_values(["weakest_val_ap", "candidate", "task"], ascending=[False, True, True],
                              kind="stable").reset_index(drop=True)
