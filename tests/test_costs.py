@@ -12,12 +12,14 @@ from timid import costs
 from timid.cli import main
 from timid.errors import TimidError
 from timid.experiments import chapters
+from timid.features.config import FeatureConfig
 from timid.features.segments import SEGMENT_LENGTH
 from timid.io import read_json
 from timid.paths import REPO_ROOT
 from timid.profiles import get_profile
 
-UNITS = {"render": {"96": 1e-3, "160": 2e-3}, "backbone": {"160": 4e-3},
+UNITS = {"render": {"96": 1e-3, "160": 2e-3},
+         "backbone": {"efficientnet_lite0": {"160": 4e-3}, "propositions": {"160": 3e-3}},
          "training": {model: {"segment_epoch_seconds": 1e-3, "video_epoch_seconds": 0.5,
                                   "cell_seconds": 2.0}
                       for model in ("timid", "timid_pseudo", "pel4vad", "lstm_ae")},
@@ -65,8 +67,8 @@ def test_times_follow_from_the_unit_costs():
     # the multi-robot videos at 160 px, the arm's at its 160 px too: 2e-3 a frame-view
     assert work["generation"].cpu_seconds == pytest.approx(2e-3 * frames)
     assert work["generation"].parts["default-arm"] == pytest.approx(2e-3 * arm_frames)
-    assert work["extraction"].cpu_seconds == pytest.approx(
-        4e-3 * work["extraction"].counts["backbone frames"])
+    assert work["extraction"].cpu_seconds == pytest.approx(  # the default's propositions
+        3e-3 * work["extraction"].counts["backbone frames"])
     training = work["training"]
     assert training.cpu_seconds == pytest.approx(
         2.0 * training.counts["trainings"] + 0.5 * training.counts["video-epochs"]
@@ -90,17 +92,21 @@ def test_costs_are_linear_in_the_pixels_through_the_measured_sizes():
     assert costs.render_cost(UNITS, 160) == pytest.approx(2e-3)
     between = 1e-3 + 1e-3 * (128 ** 2 - 96 ** 2) / (160 ** 2 - 96 ** 2)
     assert costs.render_cost(UNITS, 128) == pytest.approx(between)
-    assert costs.backbone_cost(UNITS, 320) == pytest.approx(16e-3)  # one size: by the pixels
+    whole = FeatureConfig(backbone="efficientnet_lite0", input_size=320)
+    assert costs.backbone_cost(UNITS, whole) == pytest.approx(16e-3)  # one size: by the pixels
     three = {"96": 1.0, "160": 2.0, "224": 3.5}  # least squares through three
     line = np.polyfit(np.array([96, 160, 224]) ** 2, [1.0, 2.0, 3.5], 1)
     assert costs.by_pixels(three, 192) == pytest.approx(np.polyval(line, 192 ** 2))
 
 
-def test_a_model_without_a_training_cost_is_named():
+def test_a_model_or_a_backbone_without_a_cost_is_named():
     units = json.loads(json.dumps(UNITS))
     del units["training"]["pel4vad"]
     with pytest.raises(TimidError, match="'pel4vad'"):
         costs.stage_work("tiny", units)
+    del units["backbone"]["propositions"]
+    with pytest.raises(TimidError, match="backbone 'propositions'"):
+        costs.stage_work("default", units)
 
 
 def test_the_plan_table_sums_the_stages():

@@ -8,8 +8,9 @@ and :mod:`timid.experiments.multitask`, with their restarts and epochs: video-ep
 segment-epochs). The unit costs are CPU-seconds of one core per unit, measured by
 ``make benchmark`` (``tests/benchmarks/test_unit_costs.py``, two sections of the results file,
 kept in ``book/tables/unit_costs.json`` by :func:`write_page`): generation per frame and view
-and the backbone per frame, each at several image sizes (the paper's among them: a slice of
-its executions at full length, :func:`by_pixels` in between and beyond), training per
+and each profile's backbone per frame (its network, as far as that backbone runs it), at
+several image sizes (the paper's among them: a slice of its executions at full length,
+:func:`by_pixels` in between and beyond), training per
 training, per video-epoch and per segment-epoch of each model. A stage's jobs (episodes,
 videos, cells) are independent, so its wall time on ``cores`` is its CPU time over
 ``min(cores, jobs)``: an ideal that a shared file system and a stage's longest job keep real
@@ -123,9 +124,13 @@ def render_cost(costs: dict[str, Any], size: int) -> float:
     return by_pixels(costs["render"], size)
 
 
-def backbone_cost(costs: dict[str, Any], input_size: int) -> float:
-    """CPU-seconds of one backbone frame (one crop) at ``input_size``."""
-    return by_pixels(costs["backbone"], input_size)
+def backbone_cost(costs: dict[str, Any], features) -> float:
+    """CPU-seconds of one frame (one crop) of the backbone of ``features`` at its input size."""
+    measured = costs["backbone"].get(features.backbone)
+    if measured is None:
+        raise TimidError(f"the unit costs have no cost of backbone {features.backbone!r}: run "
+                         "make benchmark")
+    return by_pixels(measured, features.input_size)
 
 
 def _datasets(profile) -> list[dict[str, Any]]:
@@ -167,7 +172,7 @@ def _generation(datasets, costs) -> StageWork:
 
 def _extraction(datasets, features, costs) -> StageWork:
     counts, parts = Counter(), {}
-    per_frame = backbone_cost(costs, features.input_size) if costs else None
+    per_frame = backbone_cost(costs, features) if costs else None
     for dataset in datasets:
         segments = sum(map(_segments, dataset["episodes"]))
         frames = segments * features.frames_per_segment * features.crops
@@ -377,8 +382,8 @@ def _paper_slice_lines(costs: dict[str, Any]) -> list[str]:
             f"segment: that is where the {size}-px unit costs come from. Generation took "
             f"{measured * frames / 60:.1f} CPU min there ({measured:.4f} s a frame-view); the "
             f"line in the pixels through every measured size, which prices the sizes in between "
-            f"and beyond, gives {line * frames / 60:.1f} min ({line / measured:.2f} of it). The "
-            "backbone is measured at two sizes, so its line passes through both.", ""]
+            f"and beyond, gives {line * frames / 60:.1f} min ({line / measured:.2f} of it). Each "
+            "backbone is measured at one or two sizes, so its line passes through them.", ""]
 
 
 def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
@@ -387,8 +392,9 @@ def render_page(costs: dict[str, Any], measured: pd.DataFrame) -> str:
     units = pd.DataFrame(
         [{"unit": f"generation, a frame of a view at {size} px", "seconds": float(c)}
          for size, c in sorted(costs["render"].items(), key=lambda kv: int(kv[0]))]
-        + [{"unit": f"backbone, a frame at {size} px", "seconds": float(c)}
-           for size, c in sorted(costs["backbone"].items(), key=lambda kv: int(kv[0]))]
+        + [{"unit": f"backbone {name}, a frame at {size} px", "seconds": float(c)}
+           for name, measured in sorted(costs["backbone"].items())
+           for size, c in sorted(measured.items(), key=lambda kv: int(kv[0]))]
         + [{"unit": f"training {model}, a training / a video-epoch / a segment-epoch",
             "seconds": f"{u['cell_seconds']:.2f} / {u['video_epoch_seconds'] * 1e3:.2f} ms / "
                      f"{u['segment_epoch_seconds'] * 1e3:.3f} ms"}

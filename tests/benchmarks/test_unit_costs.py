@@ -3,8 +3,9 @@
 Measured in this process on one thread, so load from other jobs does not dilute them:
 - generation per frame and view, at 96 and 160 pixels: a slice of the tiny profile's
   executions (one task, its shifted domain) simulated, rendered and encoded;
-- the backbone per frame at 160 pixels: those videos read by EfficientNet-Lite0 (the network
-  the default profile's propositions run on);
+- the backbone per frame at 160 pixels: those videos read by the default profile's backbone
+  (the propositions: EfficientNet-Lite0 to block 10, and probes fitted on the slice's training
+  split) and by the whole EfficientNet-Lite0 (the tiny and paper profiles');
 - both at the paper profile's size: the first pair of executions it plans, generated at full
   length (80 s at 30 fps, 224 pixels, three views) and read with its 16 frames a segment (one
   crop: its ten crops are ten such passes);
@@ -95,10 +96,10 @@ def frame_views(manifest) -> int:
     return sum(ep.n_frames * len(ep.views) for ep in manifest.episodes)
 
 
-def extraction_cost(manifest, root, size: int, frames_per_segment: int) -> float:
-    """CPU-seconds a backbone frame (one crop) of EfficientNet-Lite0 at ``size``."""
-    config = FeatureConfig(backbone="efficientnet_lite0", input_size=size,
-                           frames_per_segment=frames_per_segment)
+def extraction_cost(manifest, root, config: FeatureConfig) -> float:
+    """CPU-seconds a frame (one crop) of the backbone of ``config``, at its input size (one
+    with a head fitted on the training split pays for its fitting too, as the pipeline does)."""
+    config = replace(config, crops=1)
     seconds, summary = cpu_seconds(extract_dataset, manifest.name, config, root=root,
                                    progress=False, threads=1)
     return seconds / summary["backbone_frames"]
@@ -114,24 +115,24 @@ def training_settings(model: str, epochs: int) -> dict:
 def test_unit_costs_of_generation_and_extraction(tmp_path):
     torch.set_num_threads(1)
     render, backbone = {}, {}
-    default = get_profile("default").features
+    default, paper = get_profile("default"), get_profile("paper")
     for size in SIZES:
         root = tmp_path / str(size)
         seconds, manifest = cpu_seconds(generate_dataset, _slice(size), root=root, seed=0, workers=1,
                                         progress=False)
         render[str(size)] = seconds / frame_views(manifest)
-        if size == default.input_size:
-            backbone[str(size)] = extraction_cost(manifest, root, size, default.frames_per_segment)
-    paper = get_profile("paper")
+        if size == default.features.input_size:  # the default's backbone and the paper's, here
+            for features in (default.features, replace(default.features, backbone=paper.features.backbone)):
+                backbone.setdefault(features.backbone, {})[str(size)] = extraction_cost(manifest, root, features)
     seconds, manifest = cpu_seconds(paper_slice, tmp_path / "paper")
     render[str(paper.dataset.image_size)] = seconds / frame_views(manifest)
-    backbone[str(paper.features.input_size)] = extraction_cost(
-        manifest, tmp_path / "paper", paper.features.input_size, paper.features.frames_per_segment)
+    backbone[paper.features.backbone][str(paper.features.input_size)] = extraction_cost(
+        manifest, tmp_path / "paper", paper.features)
     figures = {"render": render, "backbone": backbone, "threads": 1, "cores": os.cpu_count(),
                "paper_slice_frames": frame_views(manifest)}
     record(VIDEO_SECTION, figures)
     print(figures)
-    assert all(cost > 0 for cost in [*render.values(), *backbone.values()])
+    assert all(cost > 0 for cost in [*render.values(), *(c for b in backbone.values() for c in b.values())])
 
 
 def training_terms(spent: dict[tuple[int, int, int], float]) -> dict[str, float]:
