@@ -13,6 +13,7 @@ from test_data import BACKBONE, ENCODER, make_feature_tree
 from timid import paths
 from timid.cli import main
 from timid.data import load_training_data
+from timid.devices import torch_threads
 from timid.engine import Run, evaluate, load, train
 from timid.errors import TimidError
 
@@ -102,14 +103,10 @@ def test_a_features_model_trains_and_scores_on_one_thread_whatever_the_caller_s_
     fit = engine._fit
     monkeypatch.setattr(engine, "_fit", lambda *a, **k: seen.append(torch.get_num_threads())
                         or fit(*a, **k))
-    before = torch.get_num_threads()
-    torch.set_num_threads(2)
-    try:
+    with torch_threads(2):
         again = train(Run("synth", "mutex", **TINY, settings={"epochs": 3}),
                       out=tmp_path / "two", data_root=root, progress=False)
         assert torch.get_num_threads() == 2  # the caller's count is put back
-    finally:
-        torch.set_num_threads(before)
     assert seen == [engine.FEATURES_THREADS] == [1]
     assert again.metrics["sim"]["F1"] == pytest.approx(result.metrics["sim"]["F1"], nan_ok=True)
 

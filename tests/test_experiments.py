@@ -97,17 +97,13 @@ def _test_metrics(record: dict) -> dict:
 
 
 def test_cells_trained_in_parallel_equal_cells_trained_one_after_another(ran, tmp_path, monkeypatch):
-    import torch
+    from timid.devices import torch_threads
 
     root, cells, _ = ran
     cells = cells + grid(["synth"], [("timid", "temporal_only")], ["mutex"], [0])
     monkeypatch.setattr(grid_module.os, "cpu_count", lambda: 2)  # one thread per process
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with torch_threads(1):
         one = run_records(cells, tmp_path / "one", "tiny", root, OPTIONS, progress=False, jobs=1)
-    finally:
-        torch.set_num_threads(threads)
     two = run_records(cells, tmp_path / "two", "tiny", root, OPTIONS, progress=False, jobs=2)
     assert [r["cell"] for r in two] == [r["cell"] for r in one] == [c.__dict__ for c in cells]
     assert [_test_metrics(r) for r in two] == [_test_metrics(r) for r in one]

@@ -167,11 +167,9 @@ def test_extraction_leaves_the_callers_torch_thread_count_as_it_was(tmp_path):
     test, which trains in-process and in a subprocess, then differed in the last bits)."""
     import torch
 
+    from timid.devices import torch_threads
+
     make_dataset(tmp_path, episodes=1)
-    before = torch.get_num_threads()
-    torch.set_num_threads(3)
-    try:
+    with torch_threads(3):
         summary = extract_dataset("unit", CONFIG, root=tmp_path, progress=False, threads=1)
         assert summary["extracted"] and torch.get_num_threads() == 3
-    finally:
-        torch.set_num_threads(before)

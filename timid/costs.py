@@ -6,7 +6,7 @@ a view), **extraction** (the videos of both datasets, the backbone frames their 
 take) and **training** (every cell of the book's grids, :mod:`timid.experiments.chapters`
 and :mod:`timid.experiments.multitask`, with their restarts and epochs: video-epochs and
 segment-epochs). The unit costs are CPU-seconds of one core per unit, measured by
-``make benchmark`` (``tests/benchmarks/test_unit_costs.py``, two sections of the results file,
+``make benchmark`` (``tests/benchmarks/test_unit_costs.py``, four sections of the results file,
 kept in ``book/tables/unit_costs.json`` by :func:`write_page`): generation per frame and view
 and each profile's backbone per frame (its network, as far as that backbone runs it), at
 several image sizes (the paper's among them: a slice of its executions at full length,
@@ -371,15 +371,17 @@ def _paper_slice_lines(costs: dict[str, Any]) -> list[str]:
     """The paper profile's slice against the line in the pixels that prices every other size."""
     from timid.profiles import get_profile
 
-    frames, size = costs.get("paper_slice_frames"), get_profile("paper").dataset.image_size
+    paper = get_profile("paper")
+    frames, size = costs.get("paper_slice_frames"), paper.dataset.image_size
     measured = costs["render"].get(str(size))
     if not frames or measured is None:
         return []
     line = by_pixels(costs["render"], size)
     return ["## The paper's slice", "",
             f"The benchmark generates the first executions the `paper` profile plans in full "
-            f"({frames:,} frames of a view at {size} px) and reads them with its 16 frames a "
-            f"segment: that is where the {size}-px unit costs come from. Generation took "
+            f"({frames:,} frames of a view at {size} px) and reads them with its "
+            f"{paper.features.frames_per_segment} frames a segment: that is where the {size}-px "
+            "unit costs come from. Generation took "
             f"{measured * frames / 60:.1f} CPU min there ({measured:.4f} s a frame-view); the "
             f"line in the pixels through every measured size, which prices the sizes in between "
             f"and beyond, gives {line * frames / 60:.1f} min ({line / measured:.2f} of it). Each "

@@ -26,8 +26,8 @@ from torch.nn.functional import adaptive_avg_pool2d
 
 from timid import paths
 from timid.experiments.signal import (
-    CONJOINED,
     Segments,
+    better_read_outs,
     probe_targets,
     probed_propositions,
     split_videos,
@@ -109,8 +109,7 @@ def pooling_table(dataset: str, tasks, input_size: int, frames_per_segment: int,
             rows += [{"candidate": name, "dim": fit[name].features.shape[1], "task": task,
                       "target": target, "val_ap": found["ap"]} for target, found in probed.items()]
     table = pd.DataFrame(rows)
-    proposition = table["target"].str.removesuffix(CONJOINED)
-    better = table.groupby(["candidate", "task", proposition])["val_ap"].max()
+    better = better_read_outs(table, "val_ap", ["candidate", "task"])
     weakest = better.groupby(level="candidate").min().rename("weakest_val_ap")
     table = table.join(weakest, on="candidate")
     return table.sort_values(["weakest_val_ap", "candidate", "task"], ascending=[False, True, True],

@@ -190,6 +190,12 @@ def model_rungs(summary: pd.DataFrame, rung: str, metric: str = "F1",
     return rows[["task", "rung", "target", "mean", "std", "n"]].reset_index(drop=True)
 
 
+def better_read_outs(rows: pd.DataFrame, score: str, keys=()) -> pd.Series:
+    """Each proposition's best ``score`` over its read-outs (a conjunction by its own probe and
+    as the product of its atoms', :func:`probe_targets`), per ``keys`` and proposition."""
+    return rows.groupby([*keys, rows["target"].str.removesuffix(CONJOINED)])[score].max()
+
+
 def losses(ladder: pd.DataFrame, task: str) -> dict[str, float]:
     """Where ``task`` loses its signal, in points of percent (:func:`ladder_table`'s rows):
     ``perception`` 100 minus the weakest proposition's AP (a conjunction's by the better of
@@ -204,9 +210,8 @@ def losses(ladder: pd.DataFrame, task: str) -> dict[str, float]:
 
     perception = rows[rows["rung"] == "perception"]
     # each proposition by its better read-out; rows without targets each their own
-    proposition = (perception["target"].str.removesuffix(CONJOINED) if "target" in perception
-                   else perception.index)
-    weakest = perception.groupby(proposition)["score"].max().min()
+    weakest = (better_read_outs(perception, "score") if "target" in perception
+               else perception["score"]).min()
     perfect, real = best("perfect perception"), best("real features")
     return {"perception": 100 - weakest, "supervision": 100 - perfect,
             "features": perfect - real}
