@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -293,15 +294,17 @@ def state_of(checkpoint) -> dict[str, bytes]:
     return {key: value.numpy().tobytes() for key, value in state.items()}
 
 
-def test_restarts_keep_the_run_most_sufficient_on_validation_and_resume(trained, tmp_path):
+def test_restarts_keep_a_run_sufficient_on_validation_and_resume(trained, tmp_path):
     root, _ = trained
-    settings = {"epochs": 2, "restarts": 3}
+    settings = {"epochs": 2, "restarts": 3, "sufficient": 0.5}
     result = train(Run("synth", "mutex", **TINY, seed=1, settings=settings),
                    out=tmp_path / "restarts", data_root=root, progress=False)
     record = json.loads((result.out_dir / "restarts.json").read_text())
     readings = record["restarts"]
     assert [r["seed"] for r in readings] == [3, 4, 5]  # seed * restarts + k
-    best = max(readings, key=lambda r: (r["val_sufficiency"], -r["val_flagged"], -r["restart"]))
+    sufficient = [r for r in readings if r["val_sufficiency"] >= 0.5]
+    best = min(sufficient, key=lambda r: (r["val_flagged"], r["restart"])) if sufficient else \
+        max(readings, key=lambda r: (r["val_sufficiency"], -r["val_flagged"], -r["restart"]))
     assert record["chosen"] == best["restart"]
     kept = result.out_dir / best["checkpoint"]
     assert state_of(result.best_checkpoint) == state_of(kept)
@@ -332,6 +335,12 @@ def test_restarts_must_be_at_least_one(trained, tmp_path):
     with pytest.raises(ValueError, match=r"sufficient must be in \(0, 1\]"):
         train(Run("synth", "mutex", **TINY, settings={"sufficient": 0.0}), out=tmp_path / "s0",
               data_root=root, progress=False)
+    with pytest.raises(ValueError, match="patience must be at least 1"):
+        train(Run("synth", "mutex", **TINY, settings={"patience": 0}), out=tmp_path / "p0",
+              data_root=root, progress=False)
+    with pytest.raises(ValueError, match="patience stops on the select metric"):
+        train(Run("synth", "mutex", **TINY, settings={"patience": 3, "select": "last"}),
+              out=tmp_path / "pl", data_root=root, progress=False)
     with pytest.raises(ValueError, match=r"max_restarts must be at least restarts \(3\)"):
         train(Run("synth", "mutex", **TINY, settings={"restarts": 3, "max_restarts": 2}),
               out=tmp_path / "r2", data_root=root, progress=False)
@@ -368,6 +377,50 @@ def test_of_restarts_as_sufficient_the_one_flagging_less_is_kept(trained, tmp_pa
     record = json.loads((result.out_dir / "restarts.json").read_text())
     assert [r["val_flagged"] for r in record["restarts"]] == [0.5, 0.2, 0.3]
     assert record["chosen"] == 1
+
+
+def test_of_restarts_sufficient_for_the_bar_the_least_flagging_is_kept(trained, tmp_path,
+                                                                        monkeypatch):
+    import timid.evidence
+
+    root, _ = trained
+    sufficiency, shares = iter([1.0, 0.6, 0.3]), iter([0.5, 0.2, 0.1])
+    monkeypatch.setattr(timid.evidence, "evidence_sufficiency", lambda *args: next(sufficiency))
+    monkeypatch.setattr(timid.evidence, "flagged_share", lambda *args: next(shares))
+    result = train(Run("synth", "mutex", **TINY, settings={"epochs": 1, "restarts": 3,
+                                                          "sufficient": 0.5}),
+                   out=tmp_path / "bar", data_root=root, progress=False, test=False)
+    # the most sufficient flags half of each video, the least flagging is not sufficient
+    assert json.loads((result.out_dir / "restarts.json").read_text())["chosen"] == 1
+
+
+def metrics_rows(run_dir) -> pd.DataFrame:
+    log = pd.read_csv(Path(run_dir) / "logs" / "version_0" / "metrics.csv")
+    return log.dropna(subset=["val/rank"]).groupby("epoch")["val/rank"].last()
+
+
+def test_patience_stops_once_the_kept_metric_has_not_improved_for_that_many_epochs(trained,
+                                                                                   tmp_path):
+    root, _ = trained
+    full = train(Run("synth", "mutex", **TINY, seed=5, settings={"epochs": 8}),
+                 out=tmp_path / "full", data_root=root, progress=False, test=False)
+    stopped = train(Run("synth", "mutex", **TINY, seed=5, settings={"epochs": 8, "patience": 1}),
+                    out=tmp_path / "stopped", data_root=root, progress=False, test=False)
+    ranks = metrics_rows(full.out_dir)
+    best, stop = -np.inf, len(ranks) - 1
+    for epoch, rank in ranks.items():  # patience 1: the first epoch that is no strict improvement
+        if rank <= best:
+            stop = epoch
+            break
+        best = rank
+    assert stop < len(ranks) - 1  # this seed stops early: the test reads a real stop
+    kept = metrics_rows(stopped.out_dir)
+    assert kept.index.tolist() == list(range(stop + 1))
+    np.testing.assert_array_equal(kept.to_numpy(), ranks.to_numpy()[:stop + 1])  # the same epochs
+    last_ckpt = torch.load(stopped.out_dir / "checkpoints" / "last.ckpt", weights_only=False)
+    assert any(key.startswith("EarlyStopping") for key in last_ckpt["callbacks"])  # resumes stopping
+    if ranks.to_numpy()[stop + 1:].max(initial=-np.inf) <= ranks.to_numpy()[:stop + 1].max():
+        assert state_of(stopped.best_checkpoint) == state_of(full.best_checkpoint)
 
 
 def test_flagged_share_is_the_mean_share_of_each_mistake_video_flagged():

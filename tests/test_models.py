@@ -188,7 +188,8 @@ def test_validation_fuses_crops_as_test_does(tmp_path):
 
 def _another(value, name):
     """A valid value of the field ``name`` other than its default ``value``."""
-    others = {"select": "last", "smoothing": "fixed", "schedule_period": 70, "max_restarts": 9}
+    others = {"select": "best", "smoothing": "fixed", "schedule_period": 70, "max_restarts": 9,
+              "patience": 7}
     if name in others:
         return others[name]
     if isinstance(value, bool):

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
-from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
 
 from timid import paths, tasksets
@@ -105,6 +105,21 @@ def checkpoint_callbacks(module: MistakeModel, out_dir: Path) -> tuple[ModelChec
                            mode=mode, save_last=False, save_weights_only=True,
                            enable_version_counter=False)
     return best, ExactResume(out_dir / "checkpoints" / "last.ckpt")
+
+
+def stopping_callbacks(module: MistakeModel) -> list[EarlyStopping]:
+    """Stopping a training once the kept checkpoint's metric has not improved for the recipe's
+    ``patience`` epochs (none without a patience): an improvement is what the checkpoint rule
+    counts as one (strictly better), so every epoch stopping skips is one after which the kept
+    checkpoint could only have changed by a later improvement. Its state rides in
+    ``last.ckpt``, so a resumed training stops where the uninterrupted one would."""
+    patience = getattr(module.recipe, "patience", None)
+    monitor = module.checkpoint_monitor()
+    if patience is None or monitor is None:
+        return []
+    metric, mode = monitor
+    return [EarlyStopping(monitor=metric, mode=mode, patience=patience, min_delta=0.0,
+                          check_finite=False, check_on_train_epoch_end=False)]
 
 
 FEATURE_OPTIONS = ("backbone", "prompt_encoder")  # the options of a Run that are not settings
@@ -264,7 +279,7 @@ def _fit_once(cls, settings, run: Run, seed: int, run_dir: Path, learn: Training
     with quiet_lightning(not progress):
         trainer = L.Trainer(**(hardware.trainer_arguments() | {
             "deterministic": True, "logger": CSVLogger(run_dir, name="logs"),
-            "callbacks": [checkpoints, exact], "plugins": [AtomicCheckpointIO()],
+            "callbacks": [checkpoints, exact, *stopping_callbacks(module)], "plugins": [AtomicCheckpointIO()],
             "enable_progress_bar": progress,
             "enable_model_summary": False, "log_every_n_steps": 1, "num_sanity_val_steps": 0,
         } | module.trainer_arguments()))
@@ -284,9 +299,13 @@ def _fit_once(cls, settings, run: Run, seed: int, run_dir: Path, learn: Training
 RESTARTS = "restarts.json"  # beside metrics.json: every restart's validation reading
 
 
-def kept_restart(readings: list[dict]) -> dict:
-    """Of restarts' validation readings, the one a run keeps: the most sufficient, then the one
-    flagging less of each validation mistake video, then the earlier."""
+def kept_restart(readings: list[dict], bar: float) -> dict:
+    """Of restarts' validation readings, the one a run keeps: of those sufficient for the share
+    ``bar`` of the validation mistake videos, the one flagging the smallest share of each (then
+    the earlier); none sufficient, the most sufficient (then the one flagging less, the earlier)."""
+    sufficient = [r for r in readings if r["val_sufficiency"] >= bar]
+    if sufficient:
+        return min(sufficient, key=lambda r: (r["val_flagged"], r["restart"]))
     return max(readings, key=lambda r: (r["val_sufficiency"], -r["val_flagged"], -r["restart"]))
 
 
@@ -296,7 +315,7 @@ def enough_restarts(readings: list[dict], recipe) -> bool:
     if len(readings) >= recipe.most_restarts:
         return True
     return len(readings) >= recipe.restarts and \
-        kept_restart(readings)["val_sufficiency"] >= recipe.sufficient
+        any(r["val_sufficiency"] >= recipe.sufficient for r in readings)
 
 
 def _fit_restarts(cls, settings, recipe, run: Run, run_dir: Path, learn: TrainingData,
@@ -304,13 +323,13 @@ def _fit_restarts(cls, settings, recipe, run: Run, run_dir: Path, learn: Trainin
     """``recipe.restarts`` fits, and more up to ``recipe.most_restarts`` while none is
     sufficient for the share ``recipe.sufficient`` of the validation mistake videos; restart
     ``k`` trains with seed ``run.seed * most_restarts + k`` in ``<run_dir>/restarts/<k>``
-    (:func:`enough_restarts`). The kept one is the most sufficient on validation
-    (:func:`timid.evidence.evidence_sufficiency`, video labels only), ties to the one that flags
-    the smaller share of each validation mistake video (:func:`timid.evidence.flagged_share`),
-    then to the earlier restart (:func:`kept_restart`). Its checkpoints and logs are copied to ``<run_dir>/checkpoints``
-    and ``<run_dir>/logs``, as one training leaves them; ``restarts.json`` records every
-    restart's reading. A finished restart (its ``kept.json`` there) is read again, not trained;
-    an unfinished one resumes."""
+    (:func:`enough_restarts`). The kept one is, of those sufficient for ``recipe.sufficient`` on
+    validation (:func:`timid.evidence.evidence_sufficiency`, video labels only), the one that
+    flags the smallest share of each validation mistake video
+    (:func:`timid.evidence.flagged_share`; :func:`kept_restart`). Its checkpoints and logs are
+    copied to ``<run_dir>/checkpoints`` and ``<run_dir>/logs``, as one training leaves them;
+    ``restarts.json`` records every restart's reading. A finished restart (its ``kept.json``
+    there) is read again, not trained; an unfinished one resumes."""
     videos = [LoadedVideo.of(item) for item in data.val]
 
     readings, seconds = [], 0.0
@@ -329,7 +348,7 @@ def _fit_restarts(cls, settings, recipe, run: Run, run_dir: Path, learn: Trainin
             atomic_write_json(kept, fitted)
             seconds += took
         readings.append(fitted | _evidence_reading(load(run_dir / fitted["checkpoint"]), videos))
-    chosen = kept_restart(readings)
+    chosen = kept_restart(readings, recipe.sufficient)
     source = run_dir / chosen["checkpoint"]
     checkpoints = run_dir / "checkpoints"
     for name in (source.name, "last.ckpt"):

@@ -112,9 +112,19 @@ PROFILES: dict[str, Profile] = {
         # again with every training on one thread (engine.FEATURES_THREADS) on the data of the
         # 2026-12-24 run: every bar from 0.5 to 0.9 keeps the same restarts (ordering 69.7 +-
         # 7.8, 18 trainings of 30), 1.0 gives 70.1 +- 8.3 (24); mutex 81.2 +- 0.7 at every bar.
-        # No bar reads better there, so the bar stays.
-        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=3, max_restarts=6,
-                            sufficient=0.9),
+        # No bar reads better there. Where the spread came from: the kept restart, most sufficient,
+        # may flag the mistake and the segments after it too (ordering seed 3: 89 segments inside,
+        # 54 after, test F1 55.2). So the rule was replayed on the same table for keeping, of
+        # the restarts sufficient for a bar, the one flagging the least: training all six and
+        # keeping so at a bar of 0.5 gives ordering validation F1 72.9 +- 3.1 (test 71.0 +- 4.5),
+        # the same at 0.4 to 0.6; mutex 81.2 +- 0.7 as before. The best over the rules replayed,
+        # it rests on one seed (3) reaching its fifth restart. Six trainings a run cost twice three:
+        # each stops once its kept checkpoint's metric has not improved for 25 epochs, the fewest
+        # that leave 59 of the table's 60 trainings as they are (the other: ordering seed 1,
+        # restart 3, sufficient for none) at 71 % of their epochs. The sweep above chose lr and
+        # contrastive weight before this rule; it has not been run again with it.
+        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=6, sufficient=0.5,
+                            patience=25),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
         # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2
         # cores), wall s (CPU s): 70 episodes at 10 fps: generation 266 (456), 3.8 s an episode,

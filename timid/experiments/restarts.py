@@ -69,7 +69,7 @@ def replay(table: pd.DataFrame, recipe, bars=BARS) -> pd.DataFrame:
                     if enough_restarts(readings, rule):
                         break
                     readings.append(reading)
-                kept.append(kept_restart(readings))
+                kept.append(kept_restart(readings, bar))
                 trainings += len(readings)
             picked = pd.DataFrame(kept)
             rows.append({"sufficient": bar, "task": task,

@@ -36,7 +36,8 @@ from timid.metrics import VideoScores, evaluate_scores, video_metrics
 PERFECT = "trace"  # the backbone of perfect perception
 #: The study's recipe, the default profile's before the propositions features: lr 5e-5, one
 #: training a run (``restarts`` 1).
-STUDIED = {"lr": 5e-5, "contrastive_weight": 1.0, "sparsity_weight": 0.0, "restarts": 1}
+STUDIED = {"lr": 5e-5, "contrastive_weight": 1.0, "sparsity_weight": 0.0, "restarts": 1,
+           "patience": None}
 #: The losses compared: the paper's, without its contrastive term, and the paper's plus a
 #: sparsity prior on the mistake videos' segment probabilities (Sultani et al., 2018).
 LOSSES: dict[str, dict[str, float]] = {

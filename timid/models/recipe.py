@@ -45,15 +45,18 @@ class MILRecipe(TrainingRecipe):
     """A weakly supervised model's recipe: the checkpoint rule on validation (``select``, one
     of :data:`SELECTIONS`), the cosine schedule's period in epochs (``None``: ``epochs``), and
     ``restarts``: trainings of other seeds of which the engine keeps the one whose evidence is
-    most sufficient on validation (:func:`timid.engine.train`; 1: one training), more of them,
-    up to ``max_restarts`` (``None``: ``restarts``), while none is sufficient for at least the
-    share ``sufficient`` of the validation mistake videos."""
+    least-flagging of those sufficient for the share ``sufficient`` of the validation mistake
+    videos (:func:`timid.engine.kept_restart`; 1: one training), more of them, up to
+    ``max_restarts`` (``None``: ``restarts``), while none is sufficient; and ``patience``: a
+    training stops once its ``select`` metric has not improved for that many epochs (``None``:
+    every epoch is trained; the schedule's period stays the same either way)."""
 
     select: str = "auc"
     schedule_period: int | None = None
     restarts: int = 1
     max_restarts: int | None = None
     sufficient: float = 0.5
+    patience: int | None = None
 
     def __post_init__(self) -> None:
         if self.select not in SELECTIONS:
@@ -65,6 +68,10 @@ class MILRecipe(TrainingRecipe):
                              f"got {self.max_restarts}")
         if not 0 < self.sufficient <= 1:
             raise ValueError(f"sufficient must be in (0, 1], got {self.sufficient}")
+        if self.patience is not None and self.patience < 1:
+            raise ValueError(f"patience must be at least 1, got {self.patience}")
+        if self.patience is not None and self.select == "last":
+            raise ValueError("patience stops on the select metric: not with select 'last'")
         if self.schedule_period is not None and self.schedule_period < 1:
             raise ValueError(f"schedule_period must be at least 1, got {self.schedule_period}")
         super().__post_init__()

@@ -127,7 +127,7 @@ RELEASE = dict(cross_dim=512, context_norm=True, prior_sign=-1, joint_norm=True,
 #: ... and the recipe of their training script: its loss (contrastive weight 1, their robot
 #: benchmarks' lamda) and one training a run, whatever the profile's recipe says.
 RELEASE_RECIPE = dict(lr=5e-5, batch_size=12, schedule_period=60, contrastive_weight=1.0,
-                      sparsity_weight=0.0, restarts=1, max_restarts=None)
+                      sparsity_weight=0.0, restarts=1, max_restarts=None, patience=None)
 #: Their Bridge configuration where it differs from their robot benchmarks': (network, recipe).
 BRIDGE = ({"beta": 0.1}, {"contrastive_weight": 1.2})
 #: The tasks of the Bridge benchmark: the release's, and the simulated arm that stands in for it.
