@@ -169,3 +169,13 @@ def test_the_page_sets_the_paper_slice_against_the_line_that_prices_other_sizes(
     page = costs.render_page(units, costs.pd.DataFrame())
     assert "## The paper's slice" in page and "6,000 frames of a view at 224 px" in page
     assert f"gives {line * 6000 / 60:.1f} min ({line / 4e-3:.2f} of it)" in page
+
+
+def test_a_recipe_with_patience_is_priced_at_the_epochs_it_trains_about():
+    from timid.models.timid.config import TIMIDSettings
+
+    assert costs.trained_epochs(None) == 0  # zero-shot: no training
+    assert costs.trained_epochs(TIMIDSettings(epochs=50)) == 50
+    assert costs.trained_epochs(TIMIDSettings(epochs=50, patience=25)) == pytest.approx(
+        costs.KEPT_EPOCH + 26)
+    assert costs.trained_epochs(TIMIDSettings(epochs=30, patience=25)) == 30  # at most all

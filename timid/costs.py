@@ -43,6 +43,11 @@ from timid.io import read_json
 #: The mean length of an arm episode in seconds: 7.55 s over the 60 episodes of the default
 #: profile's arm dataset (5.9-10.4 s), set by the script's pace, not by the profile.
 ARM_SECONDS = 7.55
+#: The mean epoch of a training's kept checkpoint (its last strict improvement of the
+#: recipe's select metric): 11.3 over the 60 TIMID trainings of the default profile's restarts
+#: study (``book/tables/restarts_default.csv``), trained for all their 50 epochs. A recipe with a
+#: ``patience`` trains about that many epochs, its patience and one more (at most ``epochs``).
+KEPT_EPOCH = 11.3
 STAGES = ("generation", "extraction", "training")
 #: The benchmark results' sections of the unit costs (``tests/benchmarks/test_unit_costs.py``).
 VIDEO_SECTION, TRAINING_SECTION = "unit_costs_video", "unit_costs_training"
@@ -211,6 +216,15 @@ def _train_videos(datasets, dataset: str, task: str) -> tuple[int, int]:
     return sum(ep["views"] for ep in chosen), sum(_segments(ep) for ep in chosen)
 
 
+def trained_epochs(recipe) -> float:
+    """The epochs a training of ``recipe`` takes: all of them, or with a ``patience`` about
+    :data:`KEPT_EPOCH` and the patience and one more (none without a recipe: zero-shot)."""
+    if recipe is None:
+        return 0
+    patience = getattr(recipe, "patience", None)
+    return recipe.epochs if patience is None else min(recipe.epochs, KEPT_EPOCH + patience + 1)
+
+
 def _training(profile, datasets, costs) -> StageWork:
     from timid.models import get_model
 
@@ -220,7 +234,7 @@ def _training(profile, datasets, costs) -> StageWork:
         cls = get_model(cell.model)
         recipe = cls.training_recipe(cls.settings(profile), cell.variant, cell.task)
         trainings = getattr(recipe, "restarts", 1) if recipe is not None else 1
-        epochs = trainings * (recipe.epochs if recipe is not None else 0)
+        epochs = trainings * trained_epochs(recipe)
         videos, segments = _train_videos(datasets, cell.dataset, cell.task)
         counts["cells"] += 1
         counts["trainings"] += trainings
@@ -273,7 +287,7 @@ def plan_table(stages: list[StageWork], cores: tuple[int, ...],
     of ``cores`` (minutes; ``effective``: :meth:`StageWork.wall_seconds`), and a total row."""
     rows = []
     for stage in stages:
-        row = {"stage": stage.stage, "work": ", ".join(f"{v:,} {k}" for k, v in stage.counts.items()),
+        row = {"stage": stage.stage, "work": ", ".join(f"{round(v):,} {k}" for k, v in stage.counts.items()),
                "CPU min (one core)": None if stage.cpu_seconds is None else stage.cpu_seconds / 60}
         for n in cores:
             wall = stage.wall_seconds(n, effective)
