@@ -5,7 +5,7 @@ import re
 import pandas as pd
 import pytest
 
-from timid.viz.tables import column_name, readable
+from timid.viz.tables import column_name, readable, shown_number
 
 
 def cells(html: str, tag: str) -> list[str]:
@@ -35,3 +35,10 @@ def test_column_names_in_words():
     assert column_name("max_seq_len") == "max seq len"
     assert column_name(("F1", "paper")) == "F1 paper"
     assert column_name(("perfect perception", "roc_auc"), percent=True) == "perfect perception ROC-AUC (%)"
+
+
+def test_a_number_too_small_for_the_decimals_is_shown_not_rounded_to_zero():
+    table = pd.DataFrame({"lr": [5e-5, 2e-4, 1e-3, 0.0], "F1": [0.5, 12.34, 0.04, 1.0], "seeds": [5, 5, 5, 1]})
+    assert cells(readable(table).to_html(), "td") == [
+        "5e-05", "0.5", "5", "0.0002", "12.3", "5", "0.001", "0.04", "5", "0.0", "1.0", "1"]
+    assert shown_number(float("inf")) == "inf" and shown_number("full") == "full"

@@ -97,32 +97,20 @@ PROFILES: dict[str, Profile] = {
         # mutex, 19.3 +- 12.1 ordering), on the pooled head it hardly finds the mistake (36.0 +-
         # 7.5 and 25.1 +- 15.7, book/tables/sweep_default.csv); on the probes it localises it.
         features=FeatureConfig(input_size=160, backbone="propositions"),
-        # Chosen on validation only, on these features (book/tables/sweep_propositions_default.csv:
+        # Chosen on validation only, on these features. The restart rule: all six restarts of
+        # every seed 0-4 trained and read (book/tables/restarts_default.csv), each rule replayed
+        # on validation. Keeping the most sufficient left ordering's seeds apart (validation F1
+        # 69.7 +- 7.8): that restart may flag the mistake and the segments after it. Keeping, of
+        # the restarts sufficient for half the validation mistake videos, the one flagging the
+        # least gives 72.9 +- 3.1 (the same at bars 0.4 to 0.6; mutex 81.2 +- 0.7 under every
+        # rule), the best of the rules replayed. Six trainings a run cost twice three, so each
+        # stops once its kept checkpoint's metric has not improved for 25 epochs: the fewest that
+        # leave 59 of the table's 60 trainings as they are, at 71 % of their epochs. Then lr and
+        # contrastive weight swept again with this rule (book/tables/sweep_propositions_default.csv:
         # lr 5e-5, 2e-4, 1e-3 x contrastive weight 1, 0, five seeds, validation segment F1 of the
-        # checkpoint of best validation video ROC-AUC): with one training a run the seeds land
-        # localised or misplaced (F1 65.2 +- 34.8 mutex, 19.3 +- 31.6 ordering at lr 1e-3 without
-        # the contrastive term); keeping the most sufficient of three trainings on validation
-        # (restarts, timid.evidence: video labels only), read off the same runs, gives 81.0 +-
-        # 1.6 and 48.8 +- 34.6, the best mean over both tasks (64.9; the paper's loss at best
-        # 34.9). So: lr 1e-3, no contrastive term, three restarts a run, and up to six while
-        # none is sufficient for 90 % of the validation mistake videos. The bar: all six
-        # restarts of every seed 0-4 trained and read (book/tables/restarts_default.csv), the
-        # rule replayed for each bar on validation. First read: at 0.5 ordering's validation F1
-        # was 64.8 +- 9.5, at 0.9 71.0 +- 2.1 (23 trainings of ordering's 30), so 0.9. Read
-        # again with every training on one thread (engine.FEATURES_THREADS) on the data of the
-        # 2026-12-24 run: every bar from 0.5 to 0.9 keeps the same restarts (ordering 69.7 +-
-        # 7.8, 18 trainings of 30), 1.0 gives 70.1 +- 8.3 (24); mutex 81.2 +- 0.7 at every bar.
-        # No bar reads better there. Where the spread came from: the kept restart, most sufficient,
-        # may flag the mistake and the segments after it too (ordering seed 3: 89 segments inside,
-        # 54 after, test F1 55.2). So the rule was replayed on the same table for keeping, of
-        # the restarts sufficient for a bar, the one flagging the least: training all six and
-        # keeping so at a bar of 0.5 gives ordering validation F1 72.9 +- 3.1 (test 71.0 +- 4.5),
-        # the same at 0.4 to 0.6; mutex 81.2 +- 0.7 as before. The best over the rules replayed,
-        # it rests on one seed (3) reaching its fifth restart. Six trainings a run cost twice three:
-        # each stops once its kept checkpoint's metric has not improved for 25 epochs, the fewest
-        # that leave 59 of the table's 60 trainings as they are (the other: ordering seed 1,
-        # restart 3, sufficient for none) at 71 % of their epochs. The sweep above chose lr and
-        # contrastive weight before this rule; it has not been run again with it.
+        # kept checkpoint): lr 1e-3 without the contrastive term is first on both tasks (mutex
+        # 81.2 +- 0.7, ordering 74.4 +- 4.1; next lr 5e-5 without it, 80.4 +- 0.6 and 70.0 +- 4.5;
+        # with the paper's term at best 72.2 +- 12.4 and 60.5 +- 7.1).
         train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=6, sufficient=0.5,
                             patience=25),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may

@@ -7,6 +7,8 @@ shown in percent with one decimal, as the paper's tables print them; names of th
 
 from __future__ import annotations
 
+import numbers
+
 import pandas as pd
 from pandas.io.formats.style import Styler
 
@@ -31,9 +33,20 @@ def column_name(name, percent: bool = False) -> str:
     return f"{words} (%)" if percent and "%" not in words else words
 
 
+def shown_number(value, digits: int = 1) -> str:
+    """A cell's text: a real number to ``digits`` decimals, one too small for them (a learning
+    rate of 5e-05) to two significant digits instead of as zero; anything else as it is."""
+    if not isinstance(value, numbers.Real) or isinstance(value, numbers.Integral):
+        return str(value)
+    if value != 0 and abs(value) < 10 ** -digits:
+        return f"{value:.2g}"
+    return f"{value:.{digits}f}"
+
+
 def readable(table: pd.DataFrame, percent: tuple[str, ...] = (), digits: int = 1) -> Styler:
     """``table`` for a page: its named index levels as the first columns, the columns in
-    ``percent`` (fractions) times 100, numbers to ``digits`` decimals, no row numbers."""
+    ``percent`` (fractions) times 100, numbers to ``digits`` decimals (:func:`shown_number`), no
+    row numbers."""
     frame = table.copy()
     if any(name is not None for name in frame.index.names):
         frame = frame.reset_index()
@@ -46,5 +59,6 @@ def readable(table: pd.DataFrame, percent: tuple[str, ...] = (), digits: int = 1
     for name in percent:
         frame[name] = 100 * frame[name]
     frame.columns = [column_name(name, name in percent) for name in frame.columns]
-    return (frame.style.hide(axis="index").format(precision=digits, na_rep="")
+    return (frame.style.hide(axis="index")
+            .format(lambda value: shown_number(value, digits), na_rep="")
             .set_table_attributes('class="dataframe"'))
