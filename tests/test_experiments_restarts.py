@@ -42,3 +42,11 @@ def test_of_those_sufficient_for_the_bar_the_least_flagging_is_kept():
     result = replay(rows, TIMIDSettings(restarts=4), bars=(0.5, 0.8)).set_index("sufficient")
     assert result.loc[0.5, "test F1 per seed"] == "80.0"  # restart 1: sufficient, flags least
     assert result.loc[0.8, "test F1 per seed"] == "40.0"  # only restart 0 is sufficient for 0.8
+
+
+def test_the_study_on_another_backbone_has_a_table_of_its_own():
+    from timid.experiments.restarts import table_path
+
+    assert table_path("default").name == "restarts_default.csv"
+    assert table_path("default", "trace").name == "restarts_default_trace.csv"
+    assert table_path("default", "trace").parent == table_path("default").parent

@@ -101,17 +101,19 @@ PROFILES: dict[str, Profile] = {
         # every seed 0-4 trained and read (book/tables/restarts_default.csv), each rule replayed
         # on validation. Keeping the most sufficient left ordering's seeds apart (validation F1
         # 69.7 +- 7.8): that restart may flag the mistake and the segments after it. Keeping, of
-        # the restarts sufficient for half the validation mistake videos, the one flagging the
-        # least gives 72.9 +- 3.1 (the same at bars 0.4 to 0.6; mutex 81.2 +- 0.7 under every
-        # rule), the best of the rules replayed. Six trainings a run cost twice three, so each
+        # the restarts sufficient for a share of the validation mistake videos, the one flagging
+        # the least gives 72.9 +- 3.1 at bars 0.3 to 0.6 (mutex 81.2 +- 0.7 under every rule).
+        # The same study on perfect perception (restarts_default_trace.csv, --backbone trace)
+        # tells those bars apart: ordering 54.3 +- 31.9 at 0.5, 69.9 +- 13.8 at 0.6 (a restart
+        # sufficient for 53 % that flags a little less than the localised one, sufficient for
+        # 93 %, is kept below 0.6); mutex 81.1 +- 5.5 up to 0.6, 76.6 above. So 0.6, the best
+        # mean over both backbones and tasks. Six trainings a run cost twice three, so each
         # stops once its kept checkpoint's metric has not improved for 25 epochs: the fewest that
         # leave 59 of the table's 60 trainings as they are, at 71 % of their epochs. Then lr and
         # contrastive weight swept again with this rule (book/tables/sweep_propositions_default.csv:
         # lr 5e-5, 2e-4, 1e-3 x contrastive weight 1, 0, five seeds, validation segment F1 of the
-        # kept checkpoint): lr 1e-3 without the contrastive term is first on both tasks (mutex
-        # 81.2 +- 0.7, ordering 74.4 +- 4.1; next lr 5e-5 without it, 80.4 +- 0.6 and 70.0 +- 4.5;
-        # with the paper's term at best 72.2 +- 12.4 and 60.5 +- 7.1).
-        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=6, sufficient=0.5,
+        # kept checkpoint): lr 1e-3 without the contrastive term is first on both tasks.
+        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=6, sufficient=0.6,
                             patience=25),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
         # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2

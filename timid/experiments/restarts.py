@@ -8,7 +8,9 @@ restart's validation reading (what the rule sees) is kept beside its validation 
 segment F1 (:func:`restart_rows`), and :func:`replay` gives, for each bar, what the runs
 would have kept: the bar is chosen on the validation F1, the test F1 is reported.
 ``python -m timid.experiments.restarts --profile default --jobs 2`` writes
-``book/tables/restarts_<profile>.csv`` and prints the replay.
+``book/tables/restarts_<profile>.csv`` and prints the replay; ``--backbone trace`` trains the
+same runs on another backbone's features (perfect perception) into
+``restarts_<profile>_<backbone>.csv`` (:func:`table_path`), so that a bar is chosen on both.
 """
 
 from __future__ import annotations
@@ -53,6 +55,14 @@ def restart_rows(run_dir: str | os.PathLike, dataset: str, task: str, seed: int,
     return rows
 
 
+def table_path(profile: str, backbone: str | None = None) -> Path:
+    """The committed table of a profile's restarts study, on its own backbone or ``backbone``."""
+    from timid import paths
+
+    name = f"restarts_{profile}" + (f"_{backbone}" if backbone else "")
+    return paths.REPO_ROOT / "book" / "tables" / f"{name}.csv"
+
+
 def replay(table: pd.DataFrame, recipe, bars=BARS) -> pd.DataFrame:
     """Per bar and task: the kept restarts' validation and test F1 (%, mean and std over seeds)
     and the trainings the rule takes, had ``recipe`` that ``sufficient`` bar."""
@@ -94,17 +104,22 @@ def main(argv=None) -> None:
     parser.add_argument("--runs", default=None, help="the runs' folder (default: outputs/<profile>/restarts)")
     parser.add_argument("--data-root", default=None)
     parser.add_argument("--jobs", type=int, default=None)
+    parser.add_argument("--backbone", default=None,
+                        help="train on this backbone's features (default: the profile's)")
     args = parser.parse_args(argv)
     profile = get_profile(args.profile)
     most = profile.train.most_restarts
     runs = Path(args.runs or paths.REPO_ROOT / "outputs" / args.profile / "restarts")
+    if args.backbone:
+        runs = runs / args.backbone
     cells = [Cell(args.profile, "timid", "full", task, seed)
              for task in profile.dataset.tasks for seed in seeds(args.profile)]
+    options = {"restarts": most, "max_restarts": most}
     run_records(cells, runs, args.profile, args.data_root,
-                {"restarts": most, "max_restarts": most}, jobs=args.jobs)
+                options | ({"backbone": args.backbone} if args.backbone else {}), jobs=args.jobs)
     table = pd.DataFrame([row for cell in cells for row in restart_rows(
         cell.run_dir(runs), cell.dataset, cell.task, cell.seed, args.data_root)])
-    out = paths.REPO_ROOT / "book" / "tables" / f"restarts_{args.profile}.csv"
+    out = table_path(args.profile, args.backbone)
     atomic_write_text(out, table.to_csv(index=False))
     print(replay(table, profile.train).to_string(index=False))
     print(f"written: {out}")
