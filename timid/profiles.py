@@ -112,7 +112,9 @@ PROFILES: dict[str, Profile] = {
         # leave 59 of the table's 60 trainings as they are, at 71 % of their epochs. Then lr and
         # contrastive weight swept again with this rule (book/tables/sweep_propositions_default.csv:
         # lr 5e-5, 2e-4, 1e-3 x contrastive weight 1, 0, five seeds, validation segment F1 of the
-        # kept checkpoint): lr 1e-3 without the contrastive term is first on both tasks.
+        # kept checkpoint, bar 0.6): lr 1e-3 without the contrastive term is first on both tasks
+        # (mutex 81.2 +- 0.7, ordering 74.1 +- 3.9; next lr 5e-5 without it, 80.4 +- 0.6 and 70.0
+        # +- 4.5; with the paper's term at best 72.2 +- 12.4 and 60.5 +- 7.1).
         train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=6, sufficient=0.6,
                             patience=25),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
