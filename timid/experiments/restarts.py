@@ -110,13 +110,12 @@ def main(argv=None) -> None:
     profile = get_profile(args.profile)
     most = profile.train.most_restarts
     runs = Path(args.runs or paths.REPO_ROOT / "outputs" / args.profile / "restarts")
+    options = {"restarts": most, "max_restarts": most}
     if args.backbone:
-        runs = runs / args.backbone
+        runs, options["backbone"] = runs / args.backbone, args.backbone
     cells = [Cell(args.profile, "timid", "full", task, seed)
              for task in profile.dataset.tasks for seed in seeds(args.profile)]
-    options = {"restarts": most, "max_restarts": most}
-    run_records(cells, runs, args.profile, args.data_root,
-                options | ({"backbone": args.backbone} if args.backbone else {}), jobs=args.jobs)
+    run_records(cells, runs, args.profile, args.data_root, options, jobs=args.jobs)
     table = pd.DataFrame([row for cell in cells for row in restart_rows(
         cell.run_dir(runs), cell.dataset, cell.task, cell.seed, args.data_root)])
     out = table_path(args.profile, args.backbone)
