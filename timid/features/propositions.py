@@ -8,10 +8,13 @@ grid vector of a segment, fitted on the **train split's** segments of every simu
 dataset with the trace's truth (a proposition holds in a segment when it holds in at least
 half its frames). What it is fitted with is the scene's state, which a simulator gives for
 every frame, never the mistake labels: the models still learn the mistake from video labels
-alone. A segment's vector is the probes' probabilities ``p`` embedded as the trace backbone
-embeds its shares, ``x = p W`` (:func:`timid.features.trace.embedding`, no added noise: the
-probes' errors are the noise), so the ``trace`` backbone (perfect perception) and this one
-differ only in who says what holds.
+alone. A conjunction whose atoms are probed (``lion&ball``, robots at both at once) has no
+probe of its own: it is read as the product of its atoms' probabilities (:func:`conjoined`),
+the better read-out on the validation split (``book/tables/features_default.csv``: AP 0.97
+against 0.93 by its own probe on mutex, 0.95 against 0.88 on ordering). A segment's vector is
+the probabilities ``p`` embedded as the trace backbone embeds its shares, ``x = p W``
+(:func:`timid.features.trace.embedding`, no added noise: the probes' errors are the noise), so
+the ``trace`` backbone (perfect perception) and this one differ only in who says what holds.
 
 The fitted head (:func:`fit_head`) is the backbone's weights file (``.npz``), written once a
 dataset under ``features/<dataset>/perception/``; it records the grid backbone's metadata,
@@ -57,11 +60,12 @@ def segments_digest(x: np.ndarray, y: np.ndarray) -> str:
     return hashlib.sha256(x.tobytes() + y.tobytes()).hexdigest()
 
 
-def _head_digest(path: Path) -> str | None:
+def _head_is_current(path: Path, digest: str) -> bool:
+    """Whether ``path`` is a head of this format fitted on the train segments of ``digest``."""
     try:
-        return load_head(path)[1].get("train_sha256")
+        return load_head(path)[1].get("train_sha256") == digest
     except TimidError:
-        return None
+        return False
 
 
 def head_propositions(frames) -> tuple[str, ...]:
@@ -70,6 +74,20 @@ def head_propositions(frames) -> tuple[str, ...]:
     included), else every proposition the frames name (the arm's), sorted."""
     seen = set().union(*map(set, frames))
     return PROPOSITIONS if seen & {"lion", "ball"} else tuple(sorted(seen))
+
+
+def conjoined(names) -> dict[str, tuple[str, ...]]:
+    """The conjunctions among ``names`` whose atoms are all among them, with their atoms
+    (``{"lion&ball": ("lion", "ball")}``): the head reads each as its atoms' product."""
+    names = set(names)
+    return {name: tuple(name.split("&")) for name in sorted(names)
+            if "&" in name and set(name.split("&")) <= names}
+
+
+def probed(names) -> tuple[str, ...]:
+    """Which of ``names`` the head fits a probe for: all but the :func:`conjoined` ones."""
+    products = conjoined(names)
+    return tuple(name for name in names if name not in products)
 
 
 def train_segments(dataset: str, base_request: dict[str, Any], root=None):
@@ -102,8 +120,8 @@ def train_segments(dataset: str, base_request: dict[str, Any], root=None):
 
 
 def fit_head(dataset: str, base_request: dict[str, Any], segments, out: str | os.PathLike) -> Path:
-    """Fit one probe per proposition on ``segments`` (:func:`train_segments` of ``dataset``)
-    and write the head to ``out``.
+    """Fit one probe per :func:`probed` proposition on ``segments`` (:func:`train_segments` of
+    ``dataset``) and write the head to ``out``.
 
     A proposition that never (or always) holds in the train split gets a constant: its share
     there. Deterministic (lbfgs): the same features give the same file.
@@ -111,23 +129,24 @@ def fit_head(dataset: str, base_request: dict[str, Any], segments, out: str | os
     from sklearn.linear_model import LogisticRegression
 
     x, y, names = segments
+    fitted = probed(names)
     mean, scale = x.mean(axis=0), x.std(axis=0)
     scale[scale == 0] = 1.0
     z = (x - mean) / scale
-    coef = np.zeros((len(names), x.shape[1]))
-    intercept = np.zeros(len(names))
-    for i in range(len(names)):
-        share = y[:, i].mean()
+    coef = np.zeros((len(fitted), x.shape[1]))
+    intercept = np.zeros(len(fitted))
+    for i, column in enumerate(map(names.index, fitted)):
+        share = y[:, column].mean()
         if share in (0.0, 1.0):
             intercept[i] = 30.0 if share else -30.0  # a sigmoid of exactly 1 or 0
             continue
-        probe = LogisticRegression(C=PROBE_C, max_iter=3000).fit(z, y[:, i])
+        probe = LogisticRegression(C=PROBE_C, max_iter=3000).fit(z, y[:, column])
         coef[i], intercept[i] = probe.coef_[0], probe.intercept_[0]
     # standardisation folded into the probes: w' = w / scale, b' = b - w' . mean
     weight = coef / scale
     bias = intercept - weight @ mean
     meta = {"base": base_request, "dataset": dataset, "segments": int(len(x)),
-            "propositions": list(names),
+            "propositions": list(names), "probed": list(fitted),
             "train_sha256": segments_digest(x, y),
             "positives": {name: int(y[:, i].sum()) for i, name in enumerate(names)}}
     out = Path(out)
@@ -139,13 +158,18 @@ def fit_head(dataset: str, base_request: dict[str, Any], segments, out: str | os
 
 
 def load_head(path: str | os.PathLike) -> tuple[torch.nn.Linear, dict[str, Any]]:
-    """The probes of a head file as one linear layer (``grid -> logits``) and its metadata."""
+    """The probes of a head file as one linear layer (``grid -> logits`` of the ``probed``
+    propositions) and its metadata."""
     try:
         with np.load(path, allow_pickle=False) as data:
             weight, bias, meta = data["weight"], data["bias"], json.loads(str(data["meta"]))
     except (OSError, KeyError, ValueError) as err:
         raise TimidError(f"{path}: not a fitted propositions head ({err})") from None
-    expected = (len(meta.get("propositions", ())), EfficientNetLite0GridBackbone.frame_dim)
+    names = meta.get("propositions", ())
+    if meta.get("probed") != list(probed(names)):
+        raise TimidError(f"{path}: a head that probes {meta.get('probed', names)}, not "
+                         f"{list(probed(names))} (fitted by an older version: extract again)")
+    expected = (len(meta["probed"]), EfficientNetLite0GridBackbone.frame_dim)
     if weight.shape != expected or bias.shape != expected[:1]:
         raise TimidError(f"{path}: probes of shape {weight.shape}, expected {expected}")
     probes = torch.nn.Linear(weight.shape[1], weight.shape[0])
@@ -156,14 +180,20 @@ def load_head(path: str | os.PathLike) -> tuple[torch.nn.Linear, dict[str, Any]]
 
 
 class _Head(torch.nn.Module):
-    """Grid segment vectors ``(..., 2800)`` -> embedded proposition probabilities ``(..., DIM)``."""
+    """Grid segment vectors ``(..., 2800)`` -> embedded proposition probabilities ``(..., DIM)``:
+    each of ``names`` the product of its atoms' probe probabilities (a probed one: its own)."""
 
-    def __init__(self, probes: torch.nn.Linear) -> None:
+    def __init__(self, probes: torch.nn.Linear, names) -> None:
         super().__init__()
-        self.probes, self.embedding = probes, embedding(probes.out_features)
+        column = {name: i for i, name in enumerate(probed(names))}
+        products = conjoined(names)
+        self.probes, self.embedding = probes, embedding(len(names))
+        self.atoms = [[column[atom] for atom in products.get(name, (name,))] for name in names]
 
     def forward(self, grid: torch.Tensor) -> torch.Tensor:
-        return self.embedding(torch.sigmoid(self.probes(grid.float())))
+        p = torch.sigmoid(self.probes(grid.float()))
+        return self.embedding(torch.stack([p[..., atoms].prod(dim=-1) for atoms in self.atoms],
+                                          dim=-1))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -182,7 +212,7 @@ class PropositionBackbone(EfficientNetLite0GridBackbone):
     """
 
     name = "propositions"
-    pooling = f"{EfficientNetLite0GridBackbone.pooling}-probes-embedded-{DIM}"
+    pooling = f"{EfficientNetLite0GridBackbone.pooling}-probes-conjoined-embedded-{DIM}"
 
     def _build(self) -> torch.nn.Module:
         if self.weights is None:
@@ -196,7 +226,8 @@ class PropositionBackbone(EfficientNetLite0GridBackbone):
             raise TimidError(f"{self.weights}: the head was fitted on grid features made with "
                              f"{fitted}, not {asked}")
         network = super()._build()
-        self.head = _Head(probes).eval().requires_grad_(False).to(self.device)
+        head = _Head(probes, self.head_meta["propositions"])
+        self.head = head.eval().requires_grad_(False).to(self.device)
         return network
 
     @classmethod
@@ -219,7 +250,7 @@ class PropositionBackbone(EfficientNetLite0GridBackbone):
                                  "features to fit the perception probes on")
             request = backbone_for(base).metadata()
             segments = train_segments(dataset, request, root)
-            if not path.is_file() or _head_digest(path) != segments_digest(*segments[:2]):
+            if not _head_is_current(path, segments_digest(*segments[:2])):
                 fit_head(dataset, request, segments, path)
         return dataclasses.replace(config, weights=str(path))
 
