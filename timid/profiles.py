@@ -90,33 +90,34 @@ PROFILES: dict[str, Profile] = {
         dataset=DatasetConfig(image_size=160, shifted_per_task=24),
         # Perception: EfficientNet-Lite0's stride-16 map on a 5 x 5 grid, the best of the
         # poolings swept on the validation split (book/tables/features_default.csv, python -m
-        # timid.experiments.pooling), read by linear probes of the task's propositions fitted
-        # on the train split with the simulator's scene state, never the mistake labels
-        # (backbone propositions, timid.features.propositions). TIMID on the grid's 2800
-        # dimensions overfits (book/tables/sweep_grid_default.csv: validation F1 20.3 +- 20.0
-        # mutex, 19.3 +- 12.1 ordering), on the pooled head it hardly finds the mistake (36.0 +-
-        # 7.5 and 25.1 +- 15.7, book/tables/sweep_default.csv); on the probes it localises it.
+        # timid.experiments.pooling, each proposition by its better read-out), read by linear
+        # probes of the task's propositions fitted on the train split with the simulator's scene
+        # state, never the mistake labels (backbone propositions, timid.features.propositions);
+        # robots at both at once as the product of the lion and ball probes, its better read-out
+        # there (validation AP 97.5 against 92.6 by its own probe on mutex, 94.7 against 88.2 on
+        # ordering). TIMID on the grid's 2800 dimensions overfits (book/tables/sweep_grid_default.csv:
+        # validation F1 20.3 +- 20.0 mutex, 19.3 +- 12.1 ordering), on the pooled head it hardly
+        # finds the mistake (36.0 +- 7.5 and 25.1 +- 15.7, book/tables/sweep_default.csv); on the
+        # probes it localises it.
         features=FeatureConfig(input_size=160, backbone="propositions"),
-        # Chosen on validation only, on these features. The restart rule: all six restarts of
-        # every seed 0-4 trained and read (book/tables/restarts_default.csv), each rule replayed
-        # on validation. Keeping the most sufficient left ordering's seeds apart (validation F1
-        # 69.7 +- 7.8): that restart may flag the mistake and the segments after it. Keeping, of
-        # the restarts sufficient for a share of the validation mistake videos, the one flagging
-        # the least gives 72.9 +- 3.1 at bars 0.3 to 0.6 (mutex 81.2 +- 0.7 under every rule).
-        # The same study on perfect perception (restarts_default_trace.csv, --backbone trace)
-        # tells those bars apart: ordering 54.3 +- 31.9 at 0.5, 69.9 +- 13.8 at 0.6 (a restart
-        # sufficient for 53 % that flags a little less than the localised one, sufficient for
-        # 93 %, is kept below 0.6); mutex 81.1 +- 5.5 up to 0.6, 76.6 above. So 0.6, the best
-        # mean over both backbones and tasks. Six trainings a run cost twice three, so each
-        # stops once its kept checkpoint's metric has not improved for 25 epochs: the fewest that
-        # leave 59 of the table's 60 trainings as they are, at 71 % of their epochs. Then lr and
-        # contrastive weight swept again with this rule (book/tables/sweep_propositions_default.csv:
-        # lr 5e-5, 2e-4, 1e-3 x contrastive weight 1, 0, five seeds, validation segment F1 of the
-        # kept checkpoint, bar 0.6): lr 1e-3 without the contrastive term is first on both tasks
-        # (mutex 81.2 +- 0.7, ordering 74.1 +- 3.9; next lr 5e-5 without it, 80.4 +- 0.6 and 70.0
-        # +- 4.5; with the paper's term at best 72.2 +- 12.4 and 60.5 +- 7.1).
-        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=6, sufficient=0.6,
-                            patience=25),
+        # Chosen on validation only, on these features. The restart rule: every restart of every
+        # seed 0-4 trained and read (book/tables/restarts_default.csv, python -m
+        # timid.experiments.restarts), each rule replayed on validation. Keeping the most
+        # sufficient left ordering's seeds apart: that restart may flag the mistake and the
+        # segments after it. So a run keeps, of the restarts sufficient for a share of the
+        # validation mistake videos, the one flagging the least. Six restarts, and up to twelve
+        # while none is sufficient: with six, ordering seed 0 has none sufficient and keeps a
+        # misplaced one (validation F1 61.3 +- 31.0 over the seeds; up to twelve: 72.2 +- 11.0,
+        # and 77.2 +- 6.1 against 69.9 +- 13.8 on perfect perception, restarts_default_trace.csv).
+        # The bar: 0.6, the best mean over both backbones and tasks (validation F1 80.4 on the
+        # trace, 0.3-0.5 there 72.6; 77.2 on the propositions at every bar 0.4-0.7). The
+        # conjunction's own probe ties with its product here (78.2 against 77.2, inside
+        # ordering's spread), so the product stays, the better perception. Each training stops
+        # once its kept checkpoint's metric has not improved for 25 epochs: the fewest that leave
+        # 59 of 60 trainings as they are, at 71 % of their epochs. Then lr and contrastive weight
+        # swept again with this rule (book/tables/sweep_propositions_default.csv).
+        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=6, max_restarts=12,
+                            sufficient=0.6, patience=25),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
         # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2
         # cores), wall s (CPU s): 70 episodes at 10 fps: generation 266 (456), 3.8 s an episode,
