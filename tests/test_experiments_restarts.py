@@ -44,6 +44,15 @@ def test_of_those_sufficient_for_the_bar_the_least_flagging_is_kept():
     assert result.loc[0.8, "test F1 per seed"] == "40.0"  # only restart 0 is sufficient for 0.8
 
 
+def test_the_most_sufficient_rule_replays_beside_the_engine_s():
+    from timid.engine import most_sufficient
+
+    rows = pd.DataFrame(table("ordering", 0, [1.0, 0.6, 0.2, 0.7], [0.5, 0.7, 0.1, 0.6],
+                              [0.4, 0.8, 0.1, 0.6], flagged=[0.6, 0.2, 0.1, 0.3]))
+    result = replay(rows, TIMIDSettings(restarts=4), bars=(0.5, 0.8), keep=most_sufficient)
+    assert result["test F1 per seed"].tolist() == ["40.0", "40.0"]  # restart 0 at every bar
+
+
 def test_the_study_on_another_backbone_has_a_table_of_its_own():
     from timid.experiments.restarts import table_path
 

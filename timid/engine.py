@@ -306,6 +306,13 @@ def kept_restart(readings: list[dict], bar: float) -> dict:
     sufficient = [r for r in readings if r["val_sufficiency"] >= bar]
     if sufficient:
         return min(sufficient, key=lambda r: (r["val_flagged"], r["restart"]))
+    return most_sufficient(readings)
+
+
+def most_sufficient(readings: list[dict], bar: float | None = None) -> dict:
+    """Of restarts' validation readings the most sufficient (then the one flagging less, the
+    earlier): :func:`kept_restart` when none is sufficient for its bar, and the rule it is
+    compared with (``bar`` unused: every bar keeps the same one)."""
     return max(readings, key=lambda r: (r["val_sufficiency"], -r["val_flagged"], -r["restart"]))
 
 

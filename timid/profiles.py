@@ -115,8 +115,13 @@ PROFILES: dict[str, Profile] = {
         # ordering's spread), so the product stays, the better perception. Each training stops
         # once its kept checkpoint's metric has not improved for 25 epochs: the fewest that leave
         # 59 of 60 trainings as they are, at 71 % of their epochs. Then lr and contrastive weight
-        # swept again with this rule (book/tables/sweep_propositions_default.csv).
-        train=TIMIDSettings(lr=1e-3, contrastive_weight=0.0, restarts=6, max_restarts=12,
+        # swept again with this rule (book/tables/sweep_propositions_default.csv: lr 5e-5, 2e-4,
+        # 1e-3 x contrastive weight 1, 0, five seeds, validation segment F1 of the kept
+        # checkpoint): lr 5e-5 without the contrastive term has the best mean over both tasks
+        # (mutex 80.5 +- 0.8, ordering 76.0 +- 1.0; lr 1e-3 without it, the study's recipe,
+        # 82.3 +- 0.2 and 72.2 +- 11.0; with the paper's term every point 15 or more below).
+        # The restarts studies above were run again with it (their tables are of this recipe).
+        train=TIMIDSettings(lr=5e-5, contrastive_weight=0.0, restarts=6, max_restarts=12,
                             sufficient=0.6, patience=25),
         # The arm block (generation, extraction, 9 trainings at jobs=2, notebook 01's probe) may
         # add ~6 min to `make reproduce`. Measured at 160 px beside other jobs (load 4-9 on the 2

@@ -63,11 +63,14 @@ def table_path(profile: str, backbone: str | None = None) -> Path:
     return paths.REPO_ROOT / "book" / "tables" / f"{name}.csv"
 
 
-def replay(table: pd.DataFrame, recipe, bars=BARS) -> pd.DataFrame:
+def replay(table: pd.DataFrame, recipe, bars=BARS, keep=None) -> pd.DataFrame:
     """Per bar and task: the kept restarts' validation and test F1 (%, mean and std over seeds)
-    and the trainings the rule takes, had ``recipe`` that ``sufficient`` bar."""
+    and the trainings the rule takes, had ``recipe`` that ``sufficient`` bar; ``keep(readings,
+    bar)`` is the restart kept of those trained (default the engine's
+    :func:`~timid.engine.kept_restart`; :func:`~timid.engine.most_sufficient` to compare)."""
     from timid.engine import enough_restarts, kept_restart
 
+    keep = keep or kept_restart
     rows = []
     for bar in bars:
         rule = replace(recipe, sufficient=bar)
@@ -79,7 +82,7 @@ def replay(table: pd.DataFrame, recipe, bars=BARS) -> pd.DataFrame:
                     if enough_restarts(readings, rule):
                         break
                     readings.append(reading)
-                kept.append(kept_restart(readings, bar))
+                kept.append(keep(readings, bar))
                 trainings += len(readings)
             picked = pd.DataFrame(kept)
             rows.append({"sufficient": bar, "task": task,
