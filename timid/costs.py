@@ -44,8 +44,8 @@ from timid.io import read_json
 #: profile's arm dataset (5.9-10.4 s), set by the script's pace, not by the profile.
 ARM_SECONDS = 7.55
 #: The mean epoch of a training's kept checkpoint (its last strict improvement of the
-#: recipe's select metric): 11.3 over the 60 TIMID trainings of the default profile's restarts
-#: study (``book/tables/restarts_default.csv``), trained for all their 50 epochs. A recipe with a
+#: recipe's select metric): 11.3 over the 60 TIMID trainings of the default profile's first
+#: restarts study (lr 1e-3, six restarts of seeds 0-4, all 50 epochs trained). A recipe with a
 #: ``patience`` trains about that many epochs, its patience and one more (at most ``epochs``).
 KEPT_EPOCH = 11.3
 STAGES = ("generation", "extraction", "training")

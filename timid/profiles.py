@@ -119,7 +119,7 @@ PROFILES: dict[str, Profile] = {
         # 1e-3 x contrastive weight 1, 0, five seeds, validation segment F1 of the kept
         # checkpoint): lr 5e-5 without the contrastive term has the best mean over both tasks
         # (mutex 80.5 +- 0.8, ordering 76.0 +- 1.0; lr 1e-3 without it, the study's recipe,
-        # 82.3 +- 0.2 and 72.2 +- 11.0; with the paper's term every point 15 or more below).
+        # 82.3 +- 0.2 and 72.2 +- 11.0; with the paper's term every point 12 or more below).
         # The restarts studies above were run again with it (their tables are of this recipe).
         train=TIMIDSettings(lr=5e-5, contrastive_weight=0.0, restarts=6, max_restarts=12,
                             sufficient=0.6, patience=25),
