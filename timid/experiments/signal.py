@@ -37,7 +37,7 @@ from timid.checks import load_labels
 from timid.errors import TimidError
 from timid.features.cache import read_features
 from timid.features.segments import SEGMENT_LENGTH, segment_labels
-from timid.features.trace import PROPOSITIONS, proposition_shares
+from timid.features.trace import PROPOSITIONS, conjoined, proposition_shares
 from timid.io import read_json
 from timid.manifest import load_manifest
 
@@ -144,12 +144,10 @@ def probe_targets(train: Segments, test: Segments, targets) -> dict[str, dict[st
     :data:`CONJOINED`; ``nan`` when an atom's probe is)."""
     scores = {target: probe_scores(train, test, target) for target in targets}
     found = {target: score_probe(test, target, scores[target]) for target in targets}
-    for target in targets:
-        atoms = target.split("&")
-        if len(atoms) > 1 and all(atom in scores for atom in atoms):
-            parts = [scores[atom] for atom in atoms]
-            product = None if any(part is None for part in parts) else np.prod(parts, axis=0)
-            found[target + CONJOINED] = score_probe(test, target, product)
+    for target, atoms in conjoined(targets).items():
+        parts = [scores[atom] for atom in atoms]
+        product = None if any(part is None for part in parts) else np.prod(parts, axis=0)
+        found[target + CONJOINED] = score_probe(test, target, product)
     return found
 
 

@@ -9,9 +9,10 @@ dataset with the trace's truth (a proposition holds in a segment when it holds i
 half its frames). What it is fitted with is the scene's state, which a simulator gives for
 every frame, never the mistake labels: the models still learn the mistake from video labels
 alone. A conjunction whose atoms are probed (``lion&ball``, robots at both at once) has no
-probe of its own: it is read as the product of its atoms' probabilities (:func:`conjoined`),
-the better read-out on the validation split (``book/tables/features_default.csv``: AP 0.97
-against 0.93 by its own probe on mutex, 0.95 against 0.88 on ordering). A segment's vector is
+probe of its own: it is read as the product of its atoms' probabilities
+(:func:`~timid.features.trace.conjoined`), the better read-out on the validation split
+(``book/tables/features_default.csv``: AP 0.97 against 0.93 by its own probe on mutex, 0.95
+against 0.88 on ordering). A segment's vector is
 the probabilities ``p`` embedded as the trace backbone embeds its shares, ``x = p W``
 (:func:`timid.features.trace.embedding`, no added noise: the probes' errors are the noise), so
 the ``trace`` backbone (perfect perception) and this one differ only in who says what holds.
@@ -41,7 +42,7 @@ from timid.errors import TimidError
 from timid.features.backbones import EfficientNetLite0GridBackbone
 from timid.features.format import check_feature_entry
 from timid.features.segments import SEGMENT_LENGTH
-from timid.features.trace import DIM, PROPOSITIONS, embedding, proposition_shares
+from timid.features.trace import DIM, PROPOSITIONS, conjoined, embedding, proposition_shares
 from timid.io import atomic_path, read_json
 
 BASE = "efficientnet_lite0_grid"  # the backbone the probes read
@@ -76,16 +77,9 @@ def head_propositions(frames) -> tuple[str, ...]:
     return PROPOSITIONS if seen & {"lion", "ball"} else tuple(sorted(seen))
 
 
-def conjoined(names) -> dict[str, tuple[str, ...]]:
-    """The conjunctions among ``names`` whose atoms are all among them, with their atoms
-    (``{"lion&ball": ("lion", "ball")}``): the head reads each as its atoms' product."""
-    names = set(names)
-    return {name: tuple(name.split("&")) for name in sorted(names)
-            if "&" in name and set(name.split("&")) <= names}
-
-
 def probed(names) -> tuple[str, ...]:
-    """Which of ``names`` the head fits a probe for: all but the :func:`conjoined` ones."""
+    """Which of ``names`` the head fits a probe for: all but the
+    :func:`~timid.features.trace.conjoined` ones, which the head reads as their atoms' product."""
     products = conjoined(names)
     return tuple(name for name in names if name not in products)
 

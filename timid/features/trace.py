@@ -40,6 +40,14 @@ def embedding(inputs: int = len(PROPOSITIONS)) -> torch.nn.Linear:
     return projection
 
 
+def conjoined(names) -> dict[str, tuple[str, ...]]:
+    """The conjunctions among ``names`` whose atoms are all among them, with their atoms, in
+    the order of ``names`` (``{"lion&ball": ("lion", "ball")}``)."""
+    present = set(names)
+    return {name: tuple(name.split("&")) for name in names
+            if "&" in name and set(name.split("&")) <= present}
+
+
 def proposition_shares(propositions: list, length: int = SEGMENT_LENGTH,
                        names: tuple[str, ...] = PROPOSITIONS) -> np.ndarray:
     """``(T, len(names))``: per segment, the share of its frames in which each of ``names``
